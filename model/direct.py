@@ -1,0 +1,121 @@
+"""The paper's direct problem: integrate eq. (9) from an initial state and torque samples.
+
+Torques are given as samples ``(t_k, T_L,k, T_R,k)`` on the motor side of the gear and are
+interpolated **linearly** between samples (held constant neither before nor after: the time
+grid must lie inside ``[t_0, t_end]``). The integration runs over the union of the sample
+times and the requested output times, so the torque is exactly linear on every integration
+interval and the interpolation adds no error of its own. Each interval is integrated with
+CasADi's CVODES (BDF, Newton) at explicit relative and absolute tolerances; the intervals are
+chained with ``mapaccum`` so the whole profile is one native call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike
+
+from model.dynamics import NP, NU, NX, FloatArray, functions
+from model.params import RobotParams
+
+DEFAULT_RTOL = 1e-10
+DEFAULT_ATOL = 1e-12
+MAX_INTERVALS = 2_000_000
+
+
+@dataclass(frozen=True)
+class DirectResult:
+    """States of the direct problem on the requested time grid.
+
+    t: shape (N,) [s]; states: shape (N, 5), columns (x, y, psi, V, omega);
+    torques: shape (N, 2) motor-side torques (left, right) interpolated at ``t`` [N m].
+    """
+
+    t: FloatArray
+    states: FloatArray
+    torques: FloatArray
+
+
+@cache
+def _interval_integrator(rtol: float, atol: float) -> ca.Function:
+    """One interval of length h with torque T0 + sigma (T1 - T0), sigma in [0, 1]."""
+    s = ca.SX.sym("s", NX)
+    sigma = ca.SX.sym("sigma")
+    T0 = ca.SX.sym("T0", NU)
+    T1 = ca.SX.sym("T1", NU)
+    h = ca.SX.sym("h")
+    p = ca.SX.sym("p", NP)
+    T = T0 + sigma * (T1 - T0)
+    ode = ca.vertcat(h * functions()["f_motor"](s, T, p), 1)
+    dae = {"x": ca.vertcat(s, sigma), "p": ca.vertcat(T0, T1, h, p), "ode": ode}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100_000}
+    integ = ca.integrator("interval", "cvodes", dae, 0.0, 1.0, opts)
+    x_start = ca.MX.sym("x0", NX)
+    q = ca.MX.sym("q", 2 * NU + 1 + NP)
+    xf = integ(x0=ca.vertcat(x_start, 0), p=q)["xf"][:NX]
+    return ca.Function("step", [x_start, q], [xf], ["x0", "p"], ["xf"])
+
+
+def simulate(
+    params: RobotParams,
+    initial_state: ArrayLike,
+    t_samples: ArrayLike,
+    torques: ArrayLike,
+    t_out: ArrayLike | None = None,
+    *,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+) -> DirectResult:
+    """Integrate eq. (9) from ``initial_state`` at ``t_samples[0]``.
+
+    Args:
+        params: robot parameters.
+        initial_state: shape (5,), (x, y, psi, V, omega) at ``t_samples[0]``.
+        t_samples: shape (K,), strictly increasing sample times [s], K >= 2.
+        torques: shape (K, 2), motor-side torques (left, right) at the sample times [N m].
+        t_out: output times [s] inside [t_samples[0], t_samples[-1]]; default ``t_samples``.
+        rtol, atol: CVODES tolerances.
+
+    Returns:
+        :class:`DirectResult` on ``t_out``.
+    """
+    ts = np.asarray(t_samples, dtype=float)
+    T = np.asarray(torques, dtype=float)
+    x0 = np.asarray(initial_state, dtype=float).reshape(-1)
+    if ts.ndim != 1 or ts.size < 2:
+        raise ValueError("t_samples must be a 1-D array of at least 2 times")
+    if not np.all(np.isfinite(ts)) or not np.all(np.diff(ts) > 0):
+        raise ValueError("t_samples must be finite and strictly increasing")
+    if T.shape != (ts.size, NU) or not np.all(np.isfinite(T)):
+        raise ValueError(f"torques must be finite with shape ({ts.size}, 2), got {T.shape}")
+    if x0.shape != (NX,) or not np.all(np.isfinite(x0)):
+        raise ValueError("initial_state must be 5 finite numbers (x, y, psi, V, omega)")
+    to = ts.copy() if t_out is None else np.asarray(t_out, dtype=float).reshape(-1)
+    span = ts[-1] - ts[0]
+    tol = 1e-12 * max(1.0, abs(ts[-1]))
+    if to.size == 0 or not np.all(np.isfinite(to)):
+        raise ValueError("t_out must be a non-empty array of finite times")
+    if to.min() < ts[0] - tol or to.max() > ts[-1] + tol:
+        raise ValueError(f"t_out must lie inside [{ts[0]}, {ts[-1]}] (span {span} s)")
+    to = np.clip(to, ts[0], ts[-1])
+
+    grid = np.union1d(ts, to)
+    grid = grid[np.concatenate(([True], np.diff(grid) > tol))]
+    if grid.size - 1 > MAX_INTERVALS:
+        raise ValueError(f"too many integration intervals ({grid.size - 1} > {MAX_INTERVALS})")
+    Tg = np.column_stack([np.interp(grid, ts, T[:, j]) for j in range(NU)])
+    h = np.diff(grid)
+    n = h.size
+    pvec = params.vector()
+    pcols = np.vstack([Tg[:-1].T, Tg[1:].T, h[None, :], np.repeat(pvec[:, None], n, axis=1)])
+    F = _interval_integrator(rtol, atol).mapaccum("chain", n, ["x0"], ["xf"])
+    xf = np.asarray(F(x0=x0, p=pcols)["xf"], dtype=float)
+    states_grid = np.vstack([x0, xf.T])
+    # pick the requested output times out of the merged grid (exact matches up to tol)
+    idx = np.clip(np.searchsorted(grid, to - tol), 0, grid.size - 1)
+    states = states_grid[idx]
+    torques_out = np.column_stack([np.interp(to, ts, T[:, j]) for j in range(NU)])
+    return DirectResult(t=to, states=states, torques=torques_out)
