@@ -172,7 +172,10 @@ def torques_from_path(
         dcross = x1 * y3 - y1 * x3
         dspeed2 = 2.0 * (x1 * x2 + y1 * y2)
         omegadot = (dcross * safe - cross * dspeed2) / safe**2
-    psi = np.unwrap(np.where(low, 0.0, heading_raw))
+    # unwrap over the moving samples only: placeholders in a low-speed gap would hide a
+    # crossing of +-pi during the stop (then psi would spin through 2 pi across the gap)
+    psi = np.zeros_like(tt)
+    psi[moving] = np.unwrap(heading_raw[moving])
     if initial_heading is not None and moving.size:
         psi += 2 * np.pi * np.round((initial_heading - psi[moving[0]]) / (2 * np.pi))
     psi = _fill_gaps(psi, low, tt)

@@ -17,7 +17,7 @@ class Coefficients(NamedTuple):
 
     m   [kg]        lumped translational mass            (8)
     J   [kg m^2]    lumped yaw inertia about Q           (8)
-    a45 [1/m]       m1 a / m                             (10)
+    a45 [m]         m1 a / m                             (10)
     m4  [1/(kg m)]  1 / (m r)                            (10)
     a54 [1/m]       -m1 a / J  (times kg m^2/kg -> 1/m)  (10)
     m5  [1/(kg m^2)] l / (J r)                           (10, corrected)

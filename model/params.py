@@ -144,7 +144,7 @@ class RobotParams(BaseModel):
 
     @property
     def a45(self) -> float:
-        """m1 a / m [1/m] (10)."""
+        """m1 a / m [m] (10)."""
         return float(self.coefficients.a45)
 
     @property
