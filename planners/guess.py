@@ -1,0 +1,176 @@
+"""Initial guess: a smooth path through the waypoints with a limit-respecting time scaling.
+
+Path: a piecewise cubic Hermite curve through the waypoints. The tangent direction at a
+waypoint is its ``heading`` when given, otherwise the bisector of the incoming and outgoing
+chord directions (the chord direction at the ends); the tangent length on segment k is the
+chord length |W_k+1 - W_k|, so each piece is a well-shaped cubic.
+
+Time scaling (a forward-backward pass over arc length s, as in classical time-optimal path
+parameterisation with constant bounds): the speed cap at each path sample is
+
+    v_cap(s) = min(v_max, sqrt(a_lat / |kappa|), omega_max / |kappa|,
+                   W r / (n (1 + l |kappa|)), 0.8 v_torque(kappa)),
+
+with v = 0 at the ends and at stop waypoints. Acceleration is bounded by a fraction of what
+the torque limit gives on a straight line, a = 0.6 (2 eta n T_max) / (r m). The guess torques
+come from the inverse dynamics of :mod:`model.dynamics` along the scaled path, clipped to the
+limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from model.dynamics import FloatArray, wheel_torques_for
+from planners.problem import PlanProblem
+
+SAMPLES_PER_SEGMENT = 200
+
+
+@dataclass(frozen=True)
+class PathGuess:
+    """Densely sampled guess. t, x, y, psi, V, omega, T_L, T_R: shape (M,);
+    waypoint_times: shape (S + 1,); segment: shape (M,) segment index of each sample."""
+
+    t: FloatArray
+    x: FloatArray
+    y: FloatArray
+    psi: FloatArray
+    V: FloatArray
+    omega: FloatArray
+    T_L: FloatArray
+    T_R: FloatArray
+    waypoint_times: FloatArray
+
+    def at(self, times: FloatArray) -> FloatArray:
+        """Interpolated collocation state (x, y, psi, V, omega, T_L, T_R), shape (K, 7)."""
+        cols = [self.x, self.y, self.psi, self.V, self.omega, self.T_L, self.T_R]
+        return np.column_stack([np.interp(times, self.t, c) for c in cols])
+
+
+def _tangents(problem: PlanProblem) -> FloatArray:
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    chords = np.diff(pts, axis=0)
+    unit = chords / np.linalg.norm(chords, axis=1, keepdims=True)
+    n = len(pts)
+    tang = np.zeros((n, 2))
+    for k, wpt in enumerate(problem.waypoints):
+        if wpt.heading is not None:
+            tang[k] = [np.cos(wpt.heading), np.sin(wpt.heading)]
+        elif k == 0:
+            tang[k] = unit[0]
+        elif k == n - 1:
+            tang[k] = unit[-1]
+        else:
+            b = unit[k - 1] + unit[k]
+            nb = np.linalg.norm(b)
+            tang[k] = b / nb if nb > 1e-6 else unit[k]
+    return tang
+
+
+def _speed_profile(
+    s: FloatArray, v_cap: FloatArray, accel: float, zero_at: np.ndarray
+) -> FloatArray:
+    v = v_cap.copy()
+    v[zero_at] = 0.0
+    ds = np.diff(s)
+    for i in range(len(s) - 1):
+        v[i + 1] = min(v[i + 1], np.sqrt(v[i] ** 2 + 2.0 * accel * ds[i]))
+    for i in range(len(s) - 2, -1, -1):
+        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * accel * ds[i]))
+    return v
+
+
+def initial_guess(problem: PlanProblem) -> PathGuess:
+    """The guess of the module docstring for ``problem``."""
+    robot, lim = problem.robot, problem.limits
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    tang = _tangents(problem)
+    S = len(pts) - 1
+    u = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    d00, d10 = 6 * u**2 - 6 * u, 3 * u**2 - 4 * u + 1
+    d01, d11 = -6 * u**2 + 6 * u, 3 * u**2 - 2 * u
+    e00, e10, e01, e11 = 12 * u - 6, 6 * u - 4, -12 * u + 6, 6 * u - 2
+    xs, dxs, ddxs = [], [], []
+    for k in range(S):
+        L = float(np.linalg.norm(pts[k + 1] - pts[k]))
+        m0, m1 = tang[k] * L, tang[k + 1] * L
+        sl = slice(0 if k == 0 else 1, None)
+        xs.append(
+            (
+                np.outer(h00, pts[k])
+                + np.outer(h10, m0)
+                + np.outer(h01, pts[k + 1])
+                + np.outer(h11, m1)
+            )[sl]
+        )
+        dxs.append(
+            (
+                np.outer(d00, pts[k])
+                + np.outer(d10, m0)
+                + np.outer(d01, pts[k + 1])
+                + np.outer(d11, m1)
+            )[sl]
+        )
+        ddxs.append(
+            (
+                np.outer(e00, pts[k])
+                + np.outer(e10, m0)
+                + np.outer(e01, pts[k + 1])
+                + np.outer(e11, m1)
+            )[sl]
+        )
+    P, dP, ddP = np.vstack(xs), np.vstack(dxs), np.vstack(ddxs)
+    speed_u = np.maximum(np.linalg.norm(dP, axis=1), 1e-9)
+    kappa = (dP[:, 0] * ddP[:, 1] - dP[:, 1] * ddP[:, 0]) / speed_u**3
+    seg_len = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg_len)])
+    wp_idx = np.arange(S + 1) * SAMPLES_PER_SEGMENT
+
+    a_straight = (
+        2
+        * robot.gear_efficiency
+        * robot.gear_ratio
+        * lim.motor_torque
+        / (robot.wheel_radius * robot.m)
+    )
+    accel = 0.6 * a_straight
+    ak = np.abs(kappa) + 1e-9
+    caps = [np.full_like(s, lim.speed if lim.speed is not None else 3.0)]
+    if lim.lateral_acceleration is not None:
+        caps.append(np.sqrt(lim.lateral_acceleration / ak))
+    if lim.angular_speed is not None:
+        caps.append(lim.angular_speed / ak)
+    if lim.motor_speed is not None:
+        caps.append(
+            lim.motor_speed * robot.wheel_radius / (robot.gear_ratio * (1 + robot.half_track * ak))
+        )
+    # turning needs differential torque: keep the centripetal demand within half the torque
+    caps.append(np.sqrt(0.5 * a_straight / ak))
+    v_cap = np.min(np.vstack(caps), axis=0)
+    stops = [0, S] + [k for k, w in enumerate(problem.waypoints) if w.stop]
+    v = _speed_profile(s, v_cap, accel, wp_idx[stops])
+    dt = 2.0 * np.diff(s) / np.maximum(v[:-1] + v[1:], 1e-6)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    psi = np.unwrap(np.arctan2(dP[:, 1], dP[:, 0]))
+    omega = kappa * v
+    Vdot = np.gradient(v, t)
+    omegadot = np.gradient(omega, t)
+    states = np.column_stack([P[:, 0], P[:, 1], psi, v, omega])
+    M = wheel_torques_for(robot, states, np.column_stack([Vdot, omegadot]))
+    T = np.clip(M / (robot.gear_efficiency * robot.gear_ratio), -lim.motor_torque, lim.motor_torque)
+    return PathGuess(
+        t=t,
+        x=P[:, 0],
+        y=P[:, 1],
+        psi=psi,
+        V=v,
+        omega=omega,
+        T_L=T[:, 0],
+        T_R=T[:, 1],
+        waypoint_times=t[wp_idx],
+    )

@@ -1,0 +1,97 @@
+"""Evaluate a collocation solution between its points: states, derivatives, limits.
+
+On interval j (start t_j, length h_j) the state is z(t) = sum_r l_r(tau) Z[3 j + r] with
+tau = (t - t_j) / h_j and l_r the Lagrange basis of :mod:`planners.collocation`; its time
+derivative is sum_r l_r'(tau) Z[3 j + r] / h_j.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from model.dynamics import FloatArray
+from planners.collocation import (
+    DEGREE,
+    derivative_interpolation_matrix,
+    interpolation_matrix,
+)
+from planners.transcription import Layout
+
+#: share of an interval, after its start, sampled from the previous interval's polynomial
+EARLY_FRACTION = 0.0
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solved decision vector unpacked: Z (P, 7), U (N, 2), segment durations tau (S,),
+    and the interval start times t_start (N,) and lengths h (N,) [s]."""
+
+    layout: Layout
+    Z: FloatArray
+    U: FloatArray
+    tau: FloatArray
+    t_start: FloatArray
+    h: FloatArray
+
+    @classmethod
+    def from_w(cls, layout: Layout, w: FloatArray) -> Solution:
+        Z, U, h = layout.unpack(w)
+        seg = layout.segment_of_interval()
+        tau = np.bincount(seg, weights=h, minlength=layout.n_segments).astype(float)
+        t_start = np.concatenate([[0.0], np.cumsum(h)[:-1]])
+        return cls(layout, Z, U, tau, t_start, h)
+
+    @property
+    def duration(self) -> float:
+        return float(np.sum(self.tau))
+
+    @property
+    def waypoint_times(self) -> FloatArray:
+        return np.concatenate([[0.0], np.cumsum(self.tau)])
+
+    def point_times(self) -> FloatArray:
+        """Time of every collocation point, shape (P,)."""
+        from planners.collocation import radau_points
+
+        c = radau_points()[1:]
+        inner = (self.t_start[:, None] + self.h[:, None] * c[None, :]).ravel()
+        return np.concatenate([[0.0], inner])
+
+    def evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(z, zdot) at times ``t`` (shape (K,)), each shape (K, 7)."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        # a time on a mesh point belongs to the interval it ends (tau = 1 is collocated)
+        j = np.clip(np.searchsorted(self.t_start, t, side="left") - 1, 0, self.h.size - 1)
+        tau = np.clip((t - self.t_start[j]) / self.h[j], 0.0, 1.0)
+        # LGR leaves the derivative at tau = 0 free: just after a mesh point, use the previous
+        # interval's polynomial (collocated at its end) extended a little past tau = 1
+        early = (tau < EARLY_FRACTION) & (j > 0)
+        j = np.where(early, j - 1, j)
+        tau = np.where(early, (t - self.t_start[j]) / self.h[j], tau)
+        Lm = interpolation_matrix(tau)
+        Dm = derivative_interpolation_matrix(tau)
+        idx = DEGREE * j[:, None] + np.arange(DEGREE + 1)[None, :]
+        Zs = self.Z[idx]  # (K, 4, 7)
+        z = np.einsum("kr,krn->kn", Lm, Zs)
+        zdot = np.einsum("kr,krn->kn", Dm, Zs) / self.h[j][:, None]
+        return z, zdot
+
+    def evaluate_consistent(
+        self, t: FloatArray, f_motor: Callable[[FloatArray], FloatArray]
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`evaluate`, but at t = 0 (the one point LGR does not collocate) the state
+        derivative is taken from the dynamics ``f_motor(z) -> sdot`` (shape (K, 5))."""
+        z, zdot = self.evaluate(t)
+        at0 = np.asarray(t) <= 0.0
+        if at0.any():
+            zdot[at0, :5] = f_motor(z[at0])
+        return z, zdot
+
+    def dense_times(self, per_interval: int = 10) -> FloatArray:
+        """``per_interval`` evenly spaced times in every interval plus the end, shape (N k + 1,)."""
+        frac = np.concatenate([[0.02], np.arange(1, per_interval + 1) / per_interval])
+        t = (self.t_start[:, None] + self.h[:, None] * frac[None, :]).ravel()
+        return np.concatenate([[0.0], t])

@@ -1,0 +1,326 @@
+"""Direct collocation transcription of the multi-phase planning problem, cached by structure.
+
+Phases: one per waypoint segment k = 0..S-1 with its own free duration tau_k, split into
+N_k mesh intervals. The interval lengths h_j are decision variables (a moving mesh), so the
+solver can put mesh points where the torques switch; tau_k = sum of its h_j, and each h_j is
+kept within [H_MIN_FRACTION, H_MAX_FRACTION] x tau_k / N_k by linear rows. Each interval
+carries the LGR degree-3
+collocation of :mod:`planners.collocation` for the augmented dynamics
+
+    zdot = (f(s, T, p), u),   z = (s, T) = (x, y, psi, V, omega, T_L, T_R),
+
+with f the corrected eq. (9) of :mod:`model.dynamics` (motor-side torques T) and the torque
+rate u = dT/dt piecewise constant per interval. States are shared at interval and phase
+boundaries (continuity is structural).
+
+Decision vector ``w = (vec Z [7 x P], vec U [2 x N], h [N])`` with P = 1 + 3 N points.
+Parameter vector ``q = (robot p [NP], waypoints [2 (S+1)], T_scale, w_time, w_energy,
+w_reg, u_scale)``.
+
+Objective:  w_time sum tau_k + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
+            + w_reg int (u_L^2 + u_R^2) / u_scale^2 dt   (Radau quadrature, exact here)
+            + MESH_WEIGHT mean_j (N_k h_j / tau_k - 1)^2.
+
+Constraints g, in order: collocation defects (7 x 3 per interval, = 0); per point the
+active general limit rows (those of :data:`planners.constraints.G_ROWS` whose limit is given)
+and, with a corridor, the two corridor offsets of its segment; the mesh-ratio rows (2 per
+interval); the total duration sum h_j. Waypoint positions, headings, stops and the simple
+limits are bounds on w, and every limit's magnitude is a bound, so one built NLP serves every
+request with the same per-segment interval counts and the same set of active limit families:
+only bounds and q change.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from threading import Lock
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from model.dynamics import NP, functions
+from planners.collocation import DEGREE, derivative_matrix, quadrature_weights
+from planners.constraints import G_ROWS, NZ, corridor_offsets, limit_function
+
+NU = 2
+N_QEXTRA = 5  # T_scale, w_time, w_energy, w_reg, u_scale
+ROWS_PER_POINT = len(G_ROWS) + 2
+CACHE_SIZE = 32
+H_MIN_FRACTION = 0.5
+H_MAX_FRACTION = 2.0
+#: weight [s] of the mean squared deviation of N_k h_j / tau_k from 1: makes the moving mesh
+#: unique where the solution does not care where its mesh points are
+MESH_WEIGHT = 1e-3
+#: optional constraint families that add rows to g when present
+FAMILIES: tuple[str, ...] = ("motor_speed", "motor_power", "lateral_acceleration", "corridor")
+FAMILY_ROWS: dict[str, tuple[int, ...]] = {
+    "motor_speed": (4, 5),
+    "motor_power": (6, 7),
+    "lateral_acceleration": (8,),
+}
+
+
+@dataclass
+class Layout:
+    """Index bookkeeping of one structure (mesh ``intervals`` per segment, active families)."""
+
+    intervals: tuple[int, ...]
+    families: tuple[str, ...] = ()
+
+    @property
+    def key(self) -> tuple[tuple[int, ...], tuple[str, ...]]:
+        return self.intervals, self.families
+
+    @property
+    def rows_per_point(self) -> int:
+        n = sum(len(FAMILY_ROWS[f]) for f in self.families if f in FAMILY_ROWS)
+        return n + (2 if "corridor" in self.families else 0)
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.intervals)
+
+    @property
+    def n_intervals(self) -> int:
+        return sum(self.intervals)
+
+    @property
+    def n_points(self) -> int:
+        return 1 + DEGREE * self.n_intervals
+
+    @property
+    def n_w(self) -> int:
+        return NZ * self.n_points + NU * self.n_intervals + self.n_intervals
+
+    @property
+    def n_q(self) -> int:
+        return NP + 2 * (self.n_segments + 1) + N_QEXTRA
+
+    @property
+    def n_defects(self) -> int:
+        return NZ * DEGREE * self.n_intervals
+
+    def segment_of_interval(self) -> np.ndarray:
+        """Segment index of each interval, shape (N,)."""
+        return np.repeat(np.arange(self.n_segments), self.intervals)
+
+    def segment_of_point(self) -> np.ndarray:
+        """Segment index of each point, shape (P,) (a boundary point counts to the earlier)."""
+        seg = self.segment_of_interval()
+        return np.concatenate([[0], np.repeat(seg, DEGREE)])
+
+    def boundary_points(self) -> np.ndarray:
+        """Point index of each waypoint, shape (S + 1,)."""
+        return np.concatenate([[0], DEGREE * np.cumsum(self.intervals)])
+
+    # slices into w
+    def z_slice(self) -> slice:
+        return slice(0, NZ * self.n_points)
+
+    def u_slice(self) -> slice:
+        s = NZ * self.n_points
+        return slice(s, s + NU * self.n_intervals)
+
+    def h_slice(self) -> slice:
+        s = NZ * self.n_points + NU * self.n_intervals
+        return slice(s, s + self.n_intervals)
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Z [P, 7], U [N, 2], h [N]) from a decision vector."""
+        w = np.asarray(w, dtype=float).reshape(-1)
+        Z = w[self.z_slice()].reshape(self.n_points, NZ)
+        U = w[self.u_slice()].reshape(self.n_intervals, NU)
+        return Z, U, w[self.h_slice()].copy()
+
+    def pack(self, Z: np.ndarray, U: np.ndarray, h: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.ravel(Z), np.ravel(U), np.ravel(h)])
+
+
+@dataclass
+class Transcription:
+    """A built NLP solver for one structure, plus its layout and build time."""
+
+    layout: Layout
+    solver: ca.Function
+    build_seconds: float
+    solves: int = 0
+    deadline: list[float] = field(default_factory=lambda: [float("inf")])
+
+
+class _DeadlineCallback(ca.Callback):
+    """IPOPT iteration callback that asks IPOPT to stop once a wall-clock deadline passes."""
+
+    def __init__(self, name: str, n_w: int, n_g: int, n_q: int, deadline: list[float]) -> None:
+        ca.Callback.__init__(self)
+        self._sizes = {"x": n_w, "f": 1, "g": n_g, "lam_x": n_w, "lam_g": n_g, "lam_p": n_q}
+        self._deadline = deadline
+        self.construct(name, {})
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        n = ca.nlpsol_out(i)
+        return (
+            ca.Sparsity.dense(self._sizes.get(n, 0), 1) if n in self._sizes else ca.Sparsity(0, 0)
+        )
+
+    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
+        return [ca.DM(1 if time.perf_counter() > self._deadline[0] else 0)]
+
+
+def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """(w, q, f, g) SX expressions of the NLP for ``layout``."""
+    S, N, P = layout.n_segments, layout.n_intervals, layout.n_points
+    w = ca.SX.sym("w", layout.n_w)
+    q = ca.SX.sym("q", layout.n_q)
+    Z = ca.reshape(w[layout.z_slice()], NZ, P)
+    U = ca.reshape(w[layout.u_slice()], NU, N)
+    hv = w[layout.h_slice()]
+    p = q[:NP]
+    wp = ca.reshape(q[NP : NP + 2 * (S + 1)], 2, S + 1)
+    T_scale, w_time, w_energy, w_reg, u_scale = (q[NP + 2 * (S + 1) + i] for i in range(N_QEXTRA))
+
+    f_motor = functions()["f_motor"]
+    limits = limit_function()
+    D = derivative_matrix()
+    B = quadrature_weights()
+
+    # one interval's defects and quadratures as a Function, inlined per interval
+    zi = ca.SX.sym("zi", NZ, DEGREE + 1)
+    ui = ca.SX.sym("ui", NU)
+    hi = ca.SX.sym("hi")
+    pi = ca.SX.sym("pi", NP)
+    defects = []
+    energy: ca.SX = ca.SX(0)
+    for i in range(1, DEGREE + 1):
+        zdot = ca.vertcat(f_motor(zi[:5, i], zi[5:7, i], pi), ui)
+        poly_d = sum(D[i, r] * zi[:, r] for r in range(DEGREE + 1))
+        defects.append(poly_d - hi * zdot)
+        energy += B[i - 1] * hi * ca.sumsqr(zi[5:7, i])
+    interval = ca.Function(
+        "interval",
+        [zi, ui, hi, pi],
+        [ca.vertcat(*defects), energy, hi * ca.sumsqr(ui)],
+    )
+
+    seg_of_int = layout.segment_of_interval()
+    seg_of_pt = layout.segment_of_point()
+    g_def = []
+    energy_total: ca.SX = ca.SX(0)
+    reg_total: ca.SX = ca.SX(0)
+    for j in range(N):
+        dj, ej, rj = interval(Z[:, DEGREE * j : DEGREE * j + DEGREE + 1], U[:, j], hv[j], p)
+        g_def.append(dj)
+        energy_total += ej
+        reg_total += rj
+    rows = [r for fam in layout.families for r in FAMILY_ROWS.get(fam, ())]
+    g_path = []
+    for i in range(P):
+        k = int(seg_of_pt[i])
+        if rows:
+            lv = limits(Z[:, i], p)
+            g_path.append(ca.vertcat(*[lv[r] for r in rows]))
+        if "corridor" in layout.families:
+            g_path.append(corridor_offsets(Z[:, i], wp[:, k], wp[:, k + 1]))
+    # mesh-ratio rows: N_k h_j - H_MIN tau_k >= 0 and N_k h_j - H_MAX tau_k <= 0
+    g_mesh = []
+    mesh_pen: ca.SX = ca.SX(0)
+    starts = np.concatenate([[0], np.cumsum(layout.intervals)])
+    for j in range(N):
+        k = int(seg_of_int[j])
+        tau_k = ca.sum1(hv[int(starts[k]) : int(starts[k + 1])])
+        nk = layout.intervals[k]
+        g_mesh.append(
+            ca.vertcat(nk * hv[j] - H_MIN_FRACTION * tau_k, nk * hv[j] - H_MAX_FRACTION * tau_k)
+        )
+        mesh_pen += (nk * hv[j] / tau_k - 1) ** 2
+    f = (
+        w_time * ca.sum1(hv)
+        + w_energy * energy_total / T_scale**2
+        + w_reg * reg_total / u_scale**2
+        + MESH_WEIGHT * mesh_pen / N
+    )
+    g = ca.vertcat(*g_def, *g_path, *g_mesh, ca.sum1(hv))
+    return w, q, f, g
+
+
+IPOPT_OPTIONS: dict[str, Any] = {
+    "tol": 1e-8,
+    "acceptable_tol": 1e-6,
+    "acceptable_iter": 5,
+    "max_iter": 3000,
+    "linear_solver": "mumps",
+    "mu_strategy": "adaptive",
+    "print_level": 0,
+    "sb": "yes",
+    "max_wall_time": 600.0,
+}
+
+
+def build(layout: Layout) -> Transcription:
+    """Build the IPOPT solver for ``layout`` (expanded SX, exact Hessian)."""
+    t0 = time.perf_counter()
+    w, q, f, g = _build_expressions(layout)
+    deadline = [float("inf")]
+    cb = _DeadlineCallback(
+        f"deadline_{id(layout)}", layout.n_w, int(g.numel()), layout.n_q, deadline
+    )
+    opts: dict[str, Any] = {
+        "ipopt": dict(IPOPT_OPTIONS),
+        "print_time": False,
+        "error_on_fail": False,
+        "iteration_callback": cb,
+        "iteration_callback_ignore_errors": False,
+    }
+    solver = ca.nlpsol("planner", "ipopt", {"x": w, "p": q, "f": f, "g": g}, opts)
+    tr = Transcription(layout, solver, time.perf_counter() - t0, deadline=deadline)
+    tr._callback = cb  # type: ignore[attr-defined]  # keep the callback alive
+    return tr
+
+
+class TranscriptionCache:
+    """LRU cache of built solvers keyed by :attr:`Layout.key` (thread-safe)."""
+
+    def __init__(self, size: int = CACHE_SIZE) -> None:
+        self._size = size
+        self._items: OrderedDict[tuple[tuple[int, ...], tuple[str, ...]], Transcription] = (
+            OrderedDict()
+        )
+        self._lock = Lock()
+        self.builds = 0
+
+    def get(self, layout: Layout) -> tuple[Transcription, bool]:
+        """(transcription, was_cached) for ``layout``."""
+        key = layout.key
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key], True
+        tr = build(layout)
+        with self._lock:
+            self.builds += 1
+            self._items[key] = tr
+            while len(self._items) > self._size:
+                self._items.popitem(last=False)
+        return tr, False
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+
+
+DEFAULT_CACHE = TranscriptionCache()
