@@ -18,7 +18,6 @@ venv: $(STAMP)
 $(STAMP): $(LOCK)
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r $(LOCK)
 	touch $@
 
