@@ -578,7 +578,9 @@ def plan(
     guess = (_guess_from_result(warm_start) if warm_start is not None else None) or initial_guess(
         problem
     )
-    intervals = mesh_intervals(problem)
+    initial = mesh_intervals(problem)
+    hint_key = (initial, active_families(problem))
+    intervals = cache.mesh_hints.get(hint_key, initial)
     fixed = problem.duration is not None
     w_time, w_energy = (0.0, 1.0) if fixed else (1.0, 0.0)
     out = _optimise(
@@ -592,6 +594,7 @@ def plan(
         cache=cache,
     )
     if out.run.status.ok and out.sol is not None:
+        cache.mesh_hints[hint_key] = out.tr.layout.intervals
         msg = "optimal" if out.run.status is PlanStatus.optimal else "solved to acceptable level"
         return _build_result(problem, out, msg)
     diagnosis = None

@@ -302,6 +302,9 @@ class TranscriptionCache:
         )
         self._lock = Lock()
         self.builds = 0
+        #: refined mesh last used for an initial mesh (by layout key): later requests of the
+        #: same structure start there, so they do not pay the refinement solves again
+        self.mesh_hints: dict[tuple[tuple[int, ...], tuple[str, ...]], tuple[int, ...]] = {}
 
     def get(self, layout: Layout) -> tuple[Transcription, bool]:
         """(transcription, was_cached) for ``layout``."""
