@@ -1,0 +1,584 @@
+"""Switching-level simulation of the two wheel drives along a trajectory.
+
+Entry point for the service: :func:`simulate_drives`. Each motor is simulated by the compiled
+kernel :func:`model.srm.drive.motor_kernel` (voltage-fed, flux-linkage state, fixed step,
+hysteresis current control with torque sharing). Inputs per motor are samples on a time grid
+t (K,): the motor torque reference [N m] and the motor speed [rad/s], both interpolated
+linearly; the rotor angle is the integral of the speed, i.e. gear ratio x the integrated
+wheel angle, starting from ``initial_rotor_angle`` (default 0: phase A, k = 0, at its
+unaligned position; see :mod:`model.srm.params` for the angle convention).
+
+Torque reference of the drive: the planner's motor torque T is the electromagnetic torque
+that the robot model (eq. 6, 9) applies through the gear; the rotor inertia is already part
+of the robot's J_y = J_ky + n^2 J_ry, so it is not added again. The motor's own viscous
+friction B_m (``MotorParams.friction``, 0 by default) is not in the robot model, so the drive
+is asked for T + B_m omega_m.
+
+Output decimation (for transport): the run is cut into buckets of ``output_period`` seconds
+(the last one may be shorter). Per bucket and phase the result holds the **minimum and the
+maximum** of the phase current over every simulation step in the bucket (so no current peak
+is lost however coarse the buckets), the mean, and the instantaneous value at the bucket's
+end; per bucket and motor the mean, min and max electromagnetic torque, the mean torque
+reference and speed, and the fractions of steps in which the current left twice the
+hysteresis band ("untracked": the bus voltage cannot move the current fast enough at that
+speed) or the reference was clamped at the current limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from model.params import RobotParams
+from model.srm import drive
+from model.srm.params import MotorParams
+from model.srm.tables import DriveTables, drive_tables, magnetics_of
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+DEFAULT_STEP = 1e-6  #: simulation step h [s] (justified in docs/srm.md)
+DEFAULT_CONTROL_PERIOD = 5e-6  #: period of the digital reference update [s]
+DEFAULT_OUTPUT_PERIOD = 1e-3  #: default output bucket [s]
+MAX_STEPS = 400_000_000  #: refuse runs longer than this many steps per motor
+MAX_BUCKETS = 2_000_000  #: refuse more output buckets than this
+
+#: tracking flag: |mean T - mean T*| > TRACKING_TOLERANCE * max(|mean T*|, floor) where
+#: floor = TRACKING_FLOOR_FRACTION * peak phase torque, and the drive was at a limit
+#: (untracked or clamped in more than LIMIT_FRACTION of the bucket's steps)
+TRACKING_TOLERANCE = 0.05
+TRACKING_FLOOR_FRACTION = 0.02
+LIMIT_FRACTION = 0.05
+
+
+@dataclass(frozen=True)
+class MotorRun:
+    """Result of one motor's simulation (B buckets, m phases). SI units.
+
+    t: (B,) bucket start times [s]; duration: (B,) bucket lengths [s].
+    current_min, current_max, current_mean, current_last: (m, B) phase currents [A].
+    voltage_mean: (m, B) mean phase voltage [V], or None when not requested.
+    torque_mean, torque_min, torque_max: (B,) electromagnetic torque [N m].
+    torque_reference_mean: (B,) the drive's torque reference T* [N m]; speed_mean (B,) [rad/s].
+    untracked_fraction, clamped_fraction: (B,) fractions of the bucket's steps (see module doc).
+    peak_current, rms_current: (m,) over the whole run [A].
+    copper_energy, bus_energy, mechanical_work, field_energy_end, energy_residual: [J]
+    (bus = copper + field_end + mechanical + residual; the phases start de-energised).
+    torque_error_rms: sqrt(mean (T - T*)^2) [N m]; torque_reference_rms [N m].
+    psi_end, current_end: (m,) final state; theta_end [rad] (unwrapped), speed_end [rad/s].
+    step, control_period, output_period: [s].
+    """
+
+    t: FloatArray
+    duration: FloatArray
+    current_min: FloatArray
+    current_max: FloatArray
+    current_mean: FloatArray
+    current_last: FloatArray
+    voltage_mean: FloatArray | None
+    torque_mean: FloatArray
+    torque_min: FloatArray
+    torque_max: FloatArray
+    torque_reference_mean: FloatArray
+    speed_mean: FloatArray
+    untracked_fraction: FloatArray
+    clamped_fraction: FloatArray
+    peak_current: FloatArray
+    rms_current: FloatArray
+    copper_energy: float
+    bus_energy: float
+    mechanical_work: float
+    field_energy_end: float
+    energy_residual: float
+    torque_error_rms: float
+    torque_reference_rms: float
+    psi_end: FloatArray
+    current_end: FloatArray
+    theta_end: float
+    speed_end: float
+    step: float
+    control_period: float
+    output_period: float
+
+    @property
+    def total_time(self) -> float:
+        """Simulated time [s]."""
+        return float(np.sum(self.duration))
+
+    @property
+    def copper_loss(self) -> float:
+        """Mean copper loss power [W]."""
+        return self.copper_energy / self.total_time
+
+
+def _closed_loop_vector(
+    inertia: float = 1.0,
+    friction: float = 0.0,
+    speed_reference: float = 0.0,
+    kp: float = 0.0,
+    ki: float = 0.0,
+    torque_limit: float = 0.0,
+    load_time: float = 0.0,
+    load_torque: float = 0.0,
+    initial_speed: float = 0.0,
+    enabled: bool = False,
+) -> FloatArray:
+    v = np.zeros(drive.LOOP_SIZE)
+    v[drive.LOOP_ENABLED] = 1.0 if enabled else 0.0
+    v[drive.LOOP_J] = inertia
+    v[drive.LOOP_B] = friction
+    v[drive.LOOP_WREF] = speed_reference
+    v[drive.LOOP_KP] = kp
+    v[drive.LOOP_KI] = ki
+    v[drive.LOOP_TMAX] = torque_limit
+    v[drive.LOOP_TLOAD_T] = load_time
+    v[drive.LOOP_TLOAD] = load_torque
+    v[drive.LOOP_W0] = initial_speed
+    return v
+
+
+def _counts(
+    duration: float, step: float, output_period: float, control_period: float
+) -> tuple[int, int, int]:
+    if not (math.isfinite(step) and step > 0.0):
+        raise ValueError(f"step must be a positive finite time, got {step}")
+    if not (math.isfinite(output_period) and output_period > 0.0):
+        raise ValueError(f"output_period must be a positive finite time, got {output_period}")
+    if not (math.isfinite(control_period) and control_period > 0.0):
+        raise ValueError(f"control_period must be a positive finite time, got {control_period}")
+    n_steps = max(1, math.ceil(duration / step - 1e-9))
+    if n_steps > MAX_STEPS:
+        raise ValueError(f"{n_steps} steps per motor exceed MAX_STEPS = {MAX_STEPS}")
+    n_bucket = max(1, round(output_period / step))
+    n_ctrl = max(1, round(control_period / step))
+    if math.ceil(n_steps / n_bucket) > MAX_BUCKETS:
+        raise ValueError(f"output_period {output_period} s gives more than {MAX_BUCKETS} buckets")
+    return n_steps, n_bucket, n_ctrl
+
+
+def run_motor(
+    motor: MotorParams,
+    t0: float,
+    duration: float,
+    sample_times: FloatArray,
+    torque_reference: FloatArray,
+    speed: FloatArray,
+    *,
+    initial_rotor_angle: float = 0.0,
+    step: float = DEFAULT_STEP,
+    output_period: float = DEFAULT_OUTPUT_PERIOD,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    include_voltages: bool = False,
+    closed_loop: FloatArray | None = None,
+) -> MotorRun:
+    """Simulate one motor from t0 for ``duration`` seconds (low level; no input checks).
+
+    ``torque_reference`` is the electromagnetic torque reference T* at ``sample_times``
+    (friction compensation, if any, already added); ``closed_loop`` (LOOP_* vector) replaces
+    the prescribed speed and torque by the mechanical model with its speed PI.
+    """
+    tab: DriveTables = drive_tables(motor)
+    n_steps, n_bucket, n_ctrl = _counts(duration, step, output_period, control_period)
+    m = motor.phases
+    nb = math.ceil(n_steps / n_bucket)
+    cmin = np.zeros((m, nb))
+    cmax = np.zeros((m, nb))
+    cmean = np.zeros((m, nb))
+    clast = np.zeros((m, nb))
+    vmean = np.zeros((m, nb if include_voltages else 1))
+    tmean = np.zeros(nb)
+    tmin = np.zeros(nb)
+    tmax = np.zeros(nb)
+    trefm = np.zeros(nb)
+    wm = np.zeros(nb)
+    untr = np.zeros(nb)
+    clamp = np.zeros(nb)
+    isq = np.zeros(m)
+    ebus = np.zeros(m)
+    ipeak = np.zeros(m)
+    totals = np.zeros(drive.TOT_SIZE)
+    psi_end = np.zeros(m)
+    i_end = np.zeros(m)
+    loop = closed_loop if closed_loop is not None else _closed_loop_vector()
+    drive.motor_kernel(
+        float(t0),
+        float(step),
+        int(n_steps),
+        int(n_bucket),
+        int(n_ctrl),
+        np.ascontiguousarray(sample_times, dtype=np.float64),
+        np.ascontiguousarray(torque_reference, dtype=np.float64),
+        np.ascontiguousarray(speed, dtype=np.float64),
+        float(initial_rotor_angle),
+        np.ascontiguousarray(loop, dtype=np.float64),
+        int(m),
+        float(motor.phase_resistance),
+        float(motor.bus_voltage),
+        float(motor.hysteresis_band),
+        motor.chopping == "soft",
+        float(motor.current_limit),
+        tab.flux,
+        tab.theta_scale,
+        tab.psi_scale,
+        tab.freewheel,
+        tab.current_scale,
+        tab.ref,
+        tab.theta_scale,
+        tab.torque_scale,
+        tab.pitch,
+        tab.stroke,
+        math.radians(motor.turn_on_angle) - 1e-9,
+        math.radians(motor.turn_off) + 1e-9,
+        include_voltages,
+        cmin,
+        cmax,
+        cmean,
+        clast,
+        vmean,
+        tmean,
+        tmin,
+        tmax,
+        trefm,
+        wm,
+        untr,
+        clamp,
+        isq,
+        ebus,
+        ipeak,
+        totals,
+        psi_end,
+        i_end,
+    )
+    total_time = n_steps * step
+    starts = np.asarray(t0 + np.arange(nb) * n_bucket * step, dtype=np.float64)
+    durs = np.full(nb, n_bucket * step)
+    durs[-1] = total_time - (nb - 1) * n_bucket * step
+    model = magnetics_of(motor)
+    theta_end = float(totals[drive.TOT_THETA])
+    phase_angles = np.mod(theta_end - np.arange(m) * tab.stroke, tab.pitch)
+    i_cf = model.current(phase_angles, psi_end)
+    w_field = float(np.sum(model.field_energy(phase_angles, i_cf)))
+    copper = float(motor.phase_resistance * np.sum(isq))
+    bus = float(np.sum(ebus))
+    mech = float(totals[drive.TOT_EMECH])
+    return MotorRun(
+        t=starts,
+        duration=durs,
+        current_min=cmin,
+        current_max=cmax,
+        current_mean=cmean,
+        current_last=clast,
+        voltage_mean=vmean if include_voltages else None,
+        torque_mean=tmean,
+        torque_min=tmin,
+        torque_max=tmax,
+        torque_reference_mean=trefm,
+        speed_mean=wm,
+        untracked_fraction=untr,
+        clamped_fraction=clamp,
+        peak_current=ipeak,
+        rms_current=np.sqrt(isq / total_time),
+        copper_energy=copper,
+        bus_energy=bus,
+        mechanical_work=mech,
+        field_energy_end=w_field,
+        energy_residual=bus - copper - w_field - mech,
+        torque_error_rms=math.sqrt(totals[drive.TOT_ERR2] / total_time),
+        torque_reference_rms=math.sqrt(totals[drive.TOT_REF2] / total_time),
+        psi_end=psi_end,
+        current_end=i_end,
+        theta_end=theta_end,
+        speed_end=float(totals[drive.TOT_SPEED]),
+        step=float(step),
+        control_period=n_ctrl * float(step),
+        output_period=n_bucket * float(step),
+    )
+
+
+def tracking_flags(motor: MotorParams, run: MotorRun) -> BoolArray:
+    """Buckets where the drive could not deliver its reference, shape (B,).
+
+    Flagged when |mean T - mean T*| > TRACKING_TOLERANCE max(|mean T*|, floor) (floor =
+    TRACKING_FLOOR_FRACTION x peak phase torque at the current limit) **and** the drive was at
+    a limit in more than LIMIT_FRACTION of the bucket's steps: the current out of twice the
+    band (the bus voltage is too low against the back-EMF at that speed) or the reference at
+    the current limit.
+    """
+    floor = TRACKING_FLOOR_FRACTION * drive_tables(motor).peak_phase_torque
+    err = np.abs(run.torque_mean - run.torque_reference_mean)
+    tol = TRACKING_TOLERANCE * np.maximum(np.abs(run.torque_reference_mean), floor)
+    at_limit = (run.untracked_fraction > LIMIT_FRACTION) | (run.clamped_fraction > LIMIT_FRACTION)
+    return np.asarray((err > tol) & at_limit, dtype=np.bool_)
+
+
+def flag_intervals(
+    t: FloatArray, duration: FloatArray, flags: BoolArray
+) -> tuple[tuple[float, float], ...]:
+    """Merge consecutive flagged buckets into (t_start, t_end) intervals [s]."""
+    out: list[tuple[float, float]] = []
+    start: float | None = None
+    for k in range(flags.size):
+        if flags[k] and start is None:
+            start = float(t[k])
+        if not flags[k] and start is not None:
+            out.append((start, float(t[k])))
+            start = None
+    if start is not None:
+        out.append((start, float(t[-1] + duration[-1])))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class DriveResult:
+    """Both wheel drives along a trajectory. Axis 0 is the motor: 0 = left, 1 = right.
+
+    t: (B,) bucket start times [s]; bucket_duration: (B,) [s]; output_period, step,
+    control_period [s].
+    phase_current_min / _max / _mean / _last: (2, m, B) [A] (min/max per bucket: see module).
+    phase_voltage_mean: (2, m, B) [V] or None.
+    torque_mean / _min / _max: (2, B) produced electromagnetic torque [N m].
+    torque_reference_mean: (2, B) the drive's reference (motor torque + B_m omega_m) [N m].
+    motor_speed_mean: (2, B) [rad/s].
+    torque_ripple: (2, B) max - min of the torque in each bucket [N m].
+    torque_error_rms: (2,) sqrt(mean (T - T*)^2) over the run [N m].
+    untracked_fraction, clamped_fraction: (2, B); tracking_flag: (2, B) bool (see
+    :func:`tracking_flags`); untracked_intervals: per motor, (t_start, t_end) intervals [s].
+    peak_current, rms_current: (2, m) [A].
+    copper_energy, copper_loss (mean power [W]), bus_energy (net energy drawn from the bus,
+    negative when regenerating), mechanical_work (int T omega dt), field_energy_end,
+    energy_residual: (2,) [J].
+    rotor_angle_end: (2,) unwrapped rotor angle at the end [rad]; wheel_angle_end (2,) [rad].
+    """
+
+    t: FloatArray
+    bucket_duration: FloatArray
+    output_period: float
+    step: float
+    control_period: float
+    phase_current_min: FloatArray
+    phase_current_max: FloatArray
+    phase_current_mean: FloatArray
+    phase_current_last: FloatArray
+    phase_voltage_mean: FloatArray | None
+    torque_mean: FloatArray
+    torque_min: FloatArray
+    torque_max: FloatArray
+    torque_reference_mean: FloatArray
+    motor_speed_mean: FloatArray
+    torque_ripple: FloatArray
+    torque_error_rms: FloatArray
+    untracked_fraction: FloatArray
+    clamped_fraction: FloatArray
+    tracking_flag: NDArray[np.bool_]
+    untracked_intervals: tuple[tuple[tuple[float, float], ...], tuple[tuple[float, float], ...]]
+    peak_current: FloatArray
+    rms_current: FloatArray
+    copper_energy: FloatArray
+    copper_loss: FloatArray
+    bus_energy: FloatArray
+    mechanical_work: FloatArray
+    field_energy_end: FloatArray
+    energy_residual: FloatArray
+    rotor_angle_end: FloatArray
+    wheel_angle_end: FloatArray
+
+
+def _samples(name: str, a: ArrayLike, n: int) -> FloatArray:
+    arr = np.asarray(a, dtype=np.float64).reshape(-1)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},) like t, got {np.shape(a)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    return arr
+
+
+def _pair(name: str, v: float | tuple[float, float]) -> tuple[float, float]:
+    pair = (float(v), float(v)) if isinstance(v, int | float) else (float(v[0]), float(v[1]))
+    if not all(math.isfinite(x) for x in pair):
+        raise ValueError(f"{name} must be finite")
+    return pair
+
+
+def simulate_drives(
+    robot: RobotParams,
+    motor: MotorParams,
+    t: ArrayLike,
+    torque_left: ArrayLike,
+    torque_right: ArrayLike,
+    motor_speed_left: ArrayLike,
+    motor_speed_right: ArrayLike,
+    *,
+    output_period: float = DEFAULT_OUTPUT_PERIOD,
+    step: float = DEFAULT_STEP,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    include_voltages: bool = False,
+    initial_rotor_angle: float | tuple[float, float] = 0.0,
+) -> DriveResult:
+    """Simulate both wheel drives at the switching level along a trajectory.
+
+    Args:
+        robot: the robot (gear ratio for the wheel angles; its ``rotor_inertia`` is the rotor's).
+        motor: the motor and drive of each wheel (both wheels use the same motor).
+        t: (K,) strictly increasing sample times [s], K >= 2; the run covers [t_0, t_K-1].
+        torque_left, torque_right: (K,) motor torque references [N m] (motor side of the gear).
+        motor_speed_left, motor_speed_right: (K,) motor speeds [rad/s] = gear ratio x wheel
+            speed, wheel speeds (V -+ l omega) / r (see :func:`motor_speeds_from_states`).
+        output_period: bucket length of the decimated outputs [s] (rounded to whole steps).
+        step: fixed simulation step [s] (default 1 us).
+        control_period: period of the digital reference update (TSF + table) [s].
+        include_voltages: also return the mean phase voltage per bucket.
+        initial_rotor_angle: rotor angle at t_0 [rad], one value or (left, right); 0 puts
+            phase A at its unaligned position.
+
+    Returns:
+        :class:`DriveResult`.
+    """
+    ts = np.asarray(t, dtype=np.float64).reshape(-1)
+    if ts.size < 2 or not np.all(np.isfinite(ts)) or not np.all(np.diff(ts) > 0.0):
+        raise ValueError("t must be finite, strictly increasing, with at least 2 samples")
+    n = ts.size
+    tq = [_samples("torque_left", torque_left, n), _samples("torque_right", torque_right, n)]
+    ws = [
+        _samples("motor_speed_left", motor_speed_left, n),
+        _samples("motor_speed_right", motor_speed_right, n),
+    ]
+    theta0 = _pair("initial_rotor_angle", initial_rotor_angle)
+    runs = []
+    for side in range(2):
+        t_star = tq[side] + motor.friction * ws[side]
+        runs.append(
+            run_motor(
+                motor,
+                float(ts[0]),
+                float(ts[-1] - ts[0]),
+                ts,
+                t_star,
+                ws[side],
+                initial_rotor_angle=theta0[side],
+                step=step,
+                output_period=output_period,
+                control_period=control_period,
+                include_voltages=include_voltages,
+            )
+        )
+    return _stack(robot, motor, runs[0], runs[1], theta0)
+
+
+def _stack(
+    robot: RobotParams, motor: MotorParams, a: MotorRun, b: MotorRun, theta0: tuple[float, float]
+) -> DriveResult:
+    flags = [tracking_flags(motor, a), tracking_flags(motor, b)]
+    volts = (
+        np.stack([a.voltage_mean, b.voltage_mean])
+        if a.voltage_mean is not None and b.voltage_mean is not None
+        else None
+    )
+    rotor_end = np.array([a.theta_end, b.theta_end])
+    return DriveResult(
+        t=a.t,
+        bucket_duration=a.duration,
+        output_period=a.output_period,
+        step=a.step,
+        control_period=a.control_period,
+        phase_current_min=np.stack([a.current_min, b.current_min]),
+        phase_current_max=np.stack([a.current_max, b.current_max]),
+        phase_current_mean=np.stack([a.current_mean, b.current_mean]),
+        phase_current_last=np.stack([a.current_last, b.current_last]),
+        phase_voltage_mean=volts,
+        torque_mean=np.stack([a.torque_mean, b.torque_mean]),
+        torque_min=np.stack([a.torque_min, b.torque_min]),
+        torque_max=np.stack([a.torque_max, b.torque_max]),
+        torque_reference_mean=np.stack([a.torque_reference_mean, b.torque_reference_mean]),
+        motor_speed_mean=np.stack([a.speed_mean, b.speed_mean]),
+        torque_ripple=np.stack([a.torque_max - a.torque_min, b.torque_max - b.torque_min]),
+        torque_error_rms=np.array([a.torque_error_rms, b.torque_error_rms]),
+        untracked_fraction=np.stack([a.untracked_fraction, b.untracked_fraction]),
+        clamped_fraction=np.stack([a.clamped_fraction, b.clamped_fraction]),
+        tracking_flag=np.stack(flags),
+        untracked_intervals=(
+            flag_intervals(a.t, a.duration, flags[0]),
+            flag_intervals(b.t, b.duration, flags[1]),
+        ),
+        peak_current=np.stack([a.peak_current, b.peak_current]),
+        rms_current=np.stack([a.rms_current, b.rms_current]),
+        copper_energy=np.array([a.copper_energy, b.copper_energy]),
+        copper_loss=np.array([a.copper_loss, b.copper_loss]),
+        bus_energy=np.array([a.bus_energy, b.bus_energy]),
+        mechanical_work=np.array([a.mechanical_work, b.mechanical_work]),
+        field_energy_end=np.array([a.field_energy_end, b.field_energy_end]),
+        energy_residual=np.array([a.energy_residual, b.energy_residual]),
+        rotor_angle_end=rotor_end,
+        wheel_angle_end=(rotor_end - np.array(theta0)) / robot.gear_ratio,
+    )
+
+
+def motor_speeds_from_states(
+    robot: RobotParams, states: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Motor speeds n (V -+ l omega) / r [rad/s] from robot states (N, 5) (x, y, psi, V, omega)."""
+    s = np.asarray(states, dtype=np.float64)
+    if s.ndim != 2 or s.shape[1] != 5:
+        raise ValueError(f"states must have shape (N, 5), got {s.shape}")
+    V, om = s[:, 3], s[:, 4]
+    n, r, l = robot.gear_ratio, robot.wheel_radius, robot.half_track
+    return n * (V - l * om) / r, n * (V + l * om) / r
+
+
+def locked_rotor_current(
+    motor: MotorParams,
+    phase_angle: float,
+    voltage: float,
+    duration: float,
+    step: float = DEFAULT_STEP,
+) -> tuple[FloatArray, FloatArray]:
+    """Locked-rotor voltage step into one phase: (t (N+1,), i (N+1,)) [s, A].
+
+    ``phase_angle`` [rad] from the unaligned position; the same flux-linkage update and flux
+    table as the drive kernel.
+    """
+    tab = drive_tables(motor)
+    n_steps = max(1, math.ceil(duration / step - 1e-9))
+    out = np.zeros(n_steps + 1)
+    theta = float(np.mod(phase_angle, tab.pitch))
+    drive.locked_rotor_kernel(
+        tab.flux,
+        tab.theta_scale,
+        tab.psi_scale,
+        theta,
+        float(voltage),
+        float(motor.phase_resistance),
+        float(step),
+        int(n_steps),
+        out,
+    )
+    return np.asarray(np.arange(n_steps + 1) * step, dtype=np.float64), out
+
+
+def constant_speed_run(
+    motor: MotorParams,
+    speed: float,
+    torque: float,
+    duration: float,
+    *,
+    step: float = DEFAULT_STEP,
+    output_period: float | None = None,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    initial_rotor_angle: float = 0.0,
+) -> MotorRun:
+    """One motor at constant speed [rad/s] and constant EM torque reference [N m]."""
+    ts = np.array([0.0, duration])
+    return run_motor(
+        motor,
+        0.0,
+        duration,
+        ts,
+        np.array([torque, torque]),
+        np.array([speed, speed]),
+        initial_rotor_angle=initial_rotor_angle,
+        step=step,
+        output_period=duration if output_period is None else output_period,
+        control_period=control_period,
+    )
