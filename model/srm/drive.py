@@ -18,8 +18,9 @@ Control (the paper's fast torque loop, a sliding-mode / hysteresis current contr
 every ``n_ctrl`` steps the motor torque reference T* is read (linear interpolation of the
 samples, or the speed PI output in closed loop), and each phase's current reference
 i*_k = ref(theta_k, |T*|) is read from the reference table (TSF share, inversion of the
-magnetic model, clamp to I_max; braking at the mirrored angle). Between updates an analogue
-comparator holds i_k in [i*_k - b, i*_k + b]:
+magnetic model, clamp to I_max; braking at the mirrored angle; a reference whose band would
+reach above I_max is lowered to I_max - b, so the current never exceeds the limit). Between
+updates an analogue comparator holds i_k in [i*_k - b, i*_k + b]:
 
     rise mode: s = +1; at i >= i* + b switch to fall mode. (Soft chopping when generating:
                s = 0 if freewheeling already raises the current fast enough, see below.)
@@ -311,7 +312,6 @@ def motor_kernel(
     integ = 0.0
     dt_ctrl = n_ctrl * h
     inv_dt_ctrl = 1.0 / dt_ctrl
-    lim_hi = i_lim * (1.0 - 1e-12)
     band_floor = 0.5 * band
     slew_min = 2.0 / SOFT_CHOP_CROSSING_TIME  # [1/s] times the band: 2 b / tau
 
@@ -381,12 +381,12 @@ def motor_kernel(
         tick = ctrl == 0
         if tick:
             if closed:
+                # speed PI with conditional integration (no wind-up while the output is at
+                # its limit and the error would push it further)
                 e = w_ref - w
-                integ += ki * e * dt_ctrl
-                if integ > t_lim:
-                    integ = t_lim
-                elif integ < -t_lim:
-                    integ = -t_lim
+                unsat = kp * e + integ
+                if not ((unsat >= t_lim and e > 0.0) or (unsat <= -t_lim and e < 0.0)):
+                    integ += ki * e * dt_ctrl
                 tref = kp * e + integ
                 if tref > t_lim:
                     tref = t_lim
@@ -418,8 +418,6 @@ def motor_kernel(
                 r0 = ref[jr, ku] + (ref[jr, ku + 1] - ref[jr, ku]) * wu
                 r1 = ref[jr + 1, ku] + (ref[jr + 1, ku + 1] - ref[jr + 1, ku]) * wu
                 rk = r0 + (r1 - r0) * wr
-                rdot = (rk - iref[k]) * inv_dt_ctrl
-                iref[k] = rk
                 # band of this phase until the next tick, from the reference point (theta_k,
                 # i*_k) only, so it does not depend on the chopping phase
                 bk = band
@@ -432,13 +430,17 @@ def motor_kernel(
                 bmin = vdc * MIN_BAND_CROSSING_TIME / (2.0 * linc)
                 if bk < bmin:
                     bk = bmin
+                if rk + bk > i_lim:
+                    # the top of the band is the current limit: the current never exceeds it
+                    rk = i_lim - bk
+                    any_clamped = True
+                rdot = (rk - iref[k]) * inv_dt_ctrl
+                iref[k] = rk
                 bandk[k] = bk
                 if soft:
                     # chopping mode from the reference point too
                     fall_free[k] = fw - rdot < -slew_min * bk
                     rise_free[k] = fw - rdot > slew_min * bk
-                if rk >= lim_hi:
-                    any_clamped = True
         ctrl += 1
         if ctrl == n_ctrl:
             ctrl = 0
@@ -522,9 +524,9 @@ def motor_kernel(
                         thr = r - bk
                         md = RISE
                         lv_new = 0.0 if rise_free[k] else 1.0
-                    elif lv == 0.0 and i1 >= r + bk2:
+                    elif lv == 0.0 and i1 >= min(r + bk2, i_lim):
                         sw = True
-                        thr = r + bk2
+                        thr = min(r + bk2, i_lim)
                         lv_new = -1.0
                 if sw:
                     # the comparator switches where i crosses thr inside the step

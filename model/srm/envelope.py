@@ -12,8 +12,9 @@ period of settling, at constant speed, with the drive's own TSF, hysteresis cont
 limit and bus voltage (:func:`model.srm.simulate.constant_speed_run`). It is found by bisection
 (``BISECTION_STEPS`` halvings) in [0, T_sat / 0.98], T_sat being the mean torque with a
 saturated reference. At omega = 0 the same definition is applied to the ideal current-fed
-drive (:meth:`TorqueSharing.ideal_torque` averaged over a stroke): below a few percent of the
-base speed the simulated drive tracks its references exactly.
+drive (:meth:`TorqueSharing.ideal_torque` averaged over a stroke, with the references clamped
+at I_max - b, the largest mean current the hysteresis loop holds under the limit): below a few
+percent of the base speed the simulated drive tracks its references exactly.
 
 Two curves are computed: ``motoring`` (T* > 0 at omega > 0: quadrants I and, by the mirror
 symmetry of the machine, III) and ``braking`` (|T*| for T* < 0 at omega > 0: quadrants II, IV).
@@ -21,7 +22,9 @@ symmetry of the machine, III) and ``braking`` (|T*| for T* < 0 at omega > 0: qua
 
 Speed grid: the top speed omega_top is found by doubling from 50 rad/s until the motoring
 envelope falls below ``TOP_FRACTION`` (5 %) of its standstill value; the grid is then
-``N_SPEEDS`` points evenly spaced on [0, omega_top]. Each curve is then made non-increasing
+``N_SPEEDS`` points evenly spaced on [0, omega_top], refined by inserting midpoints wherever
+either curve drops by more than ``REFINE_DROP`` (5 %) of the standstill value between two
+neighbours (down to ``MIN_SPACING`` = 4 rad/s). Each curve is then made non-increasing
 in speed by a running minimum (a conservative limit; it removes the bisection's scatter of
 about 1 % and isolated points where an uncontrolled, self-excited current happens to land in
 the tolerance). Between points the envelope is linear, beyond omega_top it is held at its
@@ -32,7 +35,8 @@ The base speed is the speed where the motoring envelope has fallen to ``BASE_FRA
 
 Caching: :func:`envelope` is memoised per parameter set; the default motor's envelope is also
 stored in ``model/data/default_motor.json`` (key ``"envelope"``) with the SHA-256 of the motor
-parameters and of these settings, and is used when both match. Regenerate it with
+parameters, of these settings and of the simulation code, and is used only when all match
+(otherwise it is recomputed on first use, about 2 s). Regenerate it with
 ``python -m model.srm.envelope --write``.
 """
 
@@ -63,6 +67,9 @@ BISECTION_STEPS = 9
 N_SPEEDS = 25
 TOP_FRACTION = 0.05
 BASE_FRACTION = 0.95
+REFINE_DROP = 0.05
+MIN_SPACING = 4.0
+MAX_REFINEMENTS = 40
 FIRST_SPEED = 50.0
 MAX_DOUBLINGS = 10
 SETTLE_PERIODS = 1.0
@@ -108,6 +115,8 @@ def _settings() -> dict[str, Any]:
         "excess_tolerance": EXCESS_TOLERANCE,
         "bisection_steps": BISECTION_STEPS,
         "n_speeds": N_SPEEDS,
+        "refine_drop": REFINE_DROP,
+        "min_spacing": MIN_SPACING,
         "top_fraction": TOP_FRACTION,
         "base_fraction": BASE_FRACTION,
         "settle_periods": SETTLE_PERIODS,
@@ -115,10 +124,24 @@ def _settings() -> dict[str, Any]:
     }
 
 
+#: modules whose source the envelope depends on (their text is part of the cache key)
+_CODE_MODULES = ("drive.py", "tables.py", "tsf.py", "magnetics.py", "simulate.py", "envelope.py")
+
+
+@cache
+def _code_digest() -> str:
+    h = hashlib.sha256()
+    pkg = resources.files("model.srm")
+    for name in _CODE_MODULES:
+        h.update(pkg.joinpath(name).read_bytes())
+    return h.hexdigest()
+
+
 def motor_key(motor: MotorParams) -> str:
-    """SHA-256 of the motor parameters and the envelope settings (cache key)."""
+    """SHA-256 of the motor parameters, the envelope settings and the simulation code."""
     blob = json.dumps(
-        {"motor": motor.model_dump(mode="json"), "settings": _settings()}, sort_keys=True
+        {"motor": motor.model_dump(mode="json"), "settings": _settings(), "code": _code_digest()},
+        sort_keys=True,
     )
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
@@ -142,7 +165,9 @@ def mean_torque(motor: MotorParams, speed: float, torque: float) -> float:
 def _standstill_mean(motor: MotorParams, torque: float) -> float:
     tsf = torque_sharing_of(motor)
     theta = np.linspace(0.0, tsf.stroke, 2001)[:-1]
-    return float(np.mean(tsf.ideal_torque(theta, torque, motor.current_limit)))
+    # the drive keeps i <= I_max with the band's top, so its largest mean current is I_max - b
+    limit = motor.current_limit - motor.hysteresis_band
+    return float(np.mean(tsf.ideal_torque(theta, torque, limit)))
 
 
 def _tracked(produced: float, reference: float) -> bool:
@@ -186,14 +211,32 @@ def compute_envelope(motor: MotorParams) -> TorqueSpeedEnvelope:
         if _envelope_at(motor, top, 1.0) < TOP_FRACTION * t0:
             break
         top *= 2.0
-    speeds = np.linspace(0.0, top, N_SPEEDS)
-    mot = np.array([t0] + [_envelope_at(motor, float(w), 1.0) for w in speeds[1:]])
-    brk = np.array([_envelope_at(motor, float(w), -1.0) for w in speeds])
+    speeds = list(np.linspace(0.0, top, N_SPEEDS))
+    mot = [t0] + [_envelope_at(motor, float(w), 1.0) for w in speeds[1:]]
+    brk = [_envelope_at(motor, float(w), -1.0) for w in speeds]
+    # refine where a curve drops steeply, so linear interpolation stays close to the truth
+    for _ in range(MAX_REFINEMENTS):
+        j = next(
+            (
+                j
+                for j in range(len(speeds) - 1)
+                if speeds[j + 1] - speeds[j] > MIN_SPACING
+                and max(abs(mot[j] - mot[j + 1]), abs(brk[j] - brk[j + 1])) > REFINE_DROP * t0
+            ),
+            None,
+        )
+        if j is None:
+            break
+        w = 0.5 * (speeds[j] + speeds[j + 1])
+        speeds.insert(j + 1, w)
+        mot.insert(j + 1, _envelope_at(motor, w, 1.0))
+        brk.insert(j + 1, _envelope_at(motor, w, -1.0))
+    speeds_a = np.asarray(speeds, dtype=np.float64)
     # a limit for the planner: never rising with speed (running minimum, conservative)
-    mot = np.minimum.accumulate(mot)
-    brk = np.minimum.accumulate(brk)
+    mot_a = np.minimum.accumulate(np.asarray(mot, dtype=np.float64))
+    brk_a = np.minimum.accumulate(np.asarray(brk, dtype=np.float64))
     return TorqueSpeedEnvelope(
-        speeds=speeds, motoring=mot, braking=brk, base_speed=_base_speed(speeds, mot)
+        speeds=speeds_a, motoring=mot_a, braking=brk_a, base_speed=_base_speed(speeds_a, mot_a)
     )
 
 
