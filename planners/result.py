@@ -51,8 +51,10 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class TorqueReferences:
-    """Motor-side torque references [N m] at ``t`` [s] from eq. (15) on the samples; (K,).
-    Meant to be followed with linear interpolation between samples."""
+    """Motor-side torque references [N m] at ``t`` [s]; (K,). Meant to be followed with
+    linear interpolation between samples: they are eq. (15) on the trajectory, projected onto
+    linear interpolation on this grid within the torque limit (see
+    :mod:`planners.references`), so the interpolated profile keeps the impulse of the plan."""
 
     t: FloatArray
     left: FloatArray

@@ -22,6 +22,7 @@ from model.dynamics import FloatArray, state_derivative, wheel_speeds, wheel_tor
 from planners.constraints import LIMIT_ROWS, NZ, limit_function
 from planners.guess import PathGuess, initial_guess
 from planners.problem import PlanProblem
+from planners.references import bounded_projection, hat_loads
 from planners.result import (
     Diagnosis,
     PlanResult,
@@ -51,8 +52,9 @@ DENSE_TOLERANCE = 1e-3  # relative excess over a limit that triggers refinement
 LIMIT_MARGIN = 1e-3
 MAX_REFINEMENTS = 3
 FREE_RAMP_TIME = 1e-3  # s: a rate limit this fast counts as "no rate limit" at the ends
-REG_WEIGHT = 1e-4
+REG_WEIGHT = 1e-3
 DEFAULT_TIME_LIMIT = 60.0
+REFERENCE_OVERSAMPLING = 16  # fine-grid points per output sample for the projection
 
 
 def active_families(problem: PlanProblem, *, use_corridor: bool = True) -> tuple[str, ...]:
@@ -143,8 +145,8 @@ def _bounds(
             lz[i, 5:7] = uz[i, 5:7] = 0.0
     lu = np.full((N, 2), -rate)
     uu = np.full((N, 2), rate)
-    lbw = layout.pack(lz, lu, np.full(N, 1e-4))
-    ubw = layout.pack(uz, uu, np.full(N, 1e3))
+    lbw = layout.pack(lz, lu, np.full(N, 1e-4), np.full(S, 1e-3))
+    ubw = layout.pack(uz, uu, np.full(N, 1e3), np.full(S, 1e4))
 
     n_def = layout.n_defects
     W, Pw, alat = (
@@ -172,8 +174,8 @@ def _bounds(
         dur_lo, dur_hi = 0.0, math.inf
     mesh_lo = np.tile([0.0, -np.inf], N)
     mesh_hi = np.tile([np.inf, 0.0], N)
-    lbg = np.concatenate([np.zeros(n_def), lo_rows, mesh_lo, [dur_lo]])
-    ubg = np.concatenate([np.zeros(n_def), hi_rows, mesh_hi, [dur_hi]])
+    lbg = np.concatenate([np.zeros(n_def), lo_rows, mesh_lo, np.zeros(S), [dur_lo]])
+    ubg = np.concatenate([np.zeros(n_def), hi_rows, mesh_hi, np.zeros(S), [dur_hi]])
     return _Bounds(lbw, ubw, lbg, ubg)
 
 
@@ -425,13 +427,25 @@ def sample_times(duration: float, period: float) -> FloatArray:
     return t
 
 
+def torque_samples(problem: PlanProblem, sol: Solution, t: FloatArray) -> FloatArray:
+    """Motor torque references (K, 2) on the grid ``t``: eq. (15) on the polynomials,
+    projected onto linear interpolation within the torque limit (:mod:`planners.references`).
+    """
+    fine = np.linspace(0.0, sol.duration, REFERENCE_OVERSAMPLING * t.size)
+    tf = np.union1d(fine, np.concatenate([t, sol.t_start]))
+    z, zdot = _sampled(problem, sol, tf)
+    loads = hat_loads(t, tf, _reference_torques(problem, z, zdot))
+    bound = problem.limits.motor_torque
+    return np.column_stack([bounded_projection(t, loads[:, c], bound) for c in range(2)])
+
+
 def _build_result(problem: PlanProblem, out: _Outcome, message: str) -> PlanResult:
     sol = out.sol
     assert sol is not None
     robot = problem.robot
     t = sample_times(sol.duration, problem.sample_period)
     z, zdot = _sampled(problem, sol, t)
-    T = _reference_torques(problem, z, zdot)
+    T = torque_samples(problem, sol, t)
     wl, wr = wheel_speeds(z.T, robot.vector())
     wl, wr = np.asarray(wl, dtype=float), np.asarray(wr, dtype=float)
     traj = Trajectory(

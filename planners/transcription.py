@@ -13,7 +13,9 @@ with f the corrected eq. (9) of :mod:`model.dynamics` (motor-side torques T) and
 rate u = dT/dt piecewise constant per interval. States are shared at interval and phase
 boundaries (continuity is structural).
 
-Decision vector ``w = (vec Z [7 x P], vec U [2 x N], h [N])`` with P = 1 + 3 N points.
+Decision vector ``w = (vec Z [7 x P], vec U [2 x N], h [N], tau [S])`` with P = 1 + 3 N
+points; the segment durations tau are explicit variables tied by one row each to their h_j,
+which keeps the mesh rows and the mesh penalty sparse.
 Parameter vector ``q = (robot p [NP], waypoints [2 (S+1)], T_scale, w_time, w_energy,
 w_reg, u_scale)``.
 
@@ -24,10 +26,11 @@ Objective:  w_time sum tau_k + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
 Constraints g, in order: collocation defects (7 x 3 per interval, = 0); per point the
 active general limit rows (those of :data:`planners.constraints.G_ROWS` whose limit is given)
 and, with a corridor, the two corridor offsets of its segment; the mesh-ratio rows (2 per
-interval); the total duration sum h_j. Waypoint positions, headings, stops and the simple
-limits are bounds on w, and every limit's magnitude is a bound, so one built NLP serves every
-request with the same per-segment interval counts and the same set of active limit families:
-only bounds and q change.
+interval); tau_k - sum h_j = 0 (one per segment); the total duration sum tau_k.
+Waypoint positions, headings, stops and the simple limits are bounds on w, and every
+limit's magnitude is a bound, so one built NLP serves every request with the same
+per-segment interval counts and the same set of active limit families: only bounds and q
+change.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ H_MIN_FRACTION = 0.5
 H_MAX_FRACTION = 2.0
 #: weight [s] of the mean squared deviation of N_k h_j / tau_k from 1: makes the moving mesh
 #: unique where the solution does not care where its mesh points are
-MESH_WEIGHT = 1e-3
+MESH_WEIGHT = 1e-2
 #: optional constraint families that add rows to g when present
 FAMILIES: tuple[str, ...] = ("motor_speed", "motor_power", "lateral_acceleration", "corridor")
 FAMILY_ROWS: dict[str, tuple[int, ...]] = {
@@ -94,7 +97,7 @@ class Layout:
 
     @property
     def n_w(self) -> int:
-        return NZ * self.n_points + NU * self.n_intervals + self.n_intervals
+        return NZ * self.n_points + NU * self.n_intervals + self.n_intervals + self.n_segments
 
     @property
     def n_q(self) -> int:
@@ -129,6 +132,10 @@ class Layout:
         s = NZ * self.n_points + NU * self.n_intervals
         return slice(s, s + self.n_intervals)
 
+    def tau_slice(self) -> slice:
+        s = NZ * self.n_points + NU * self.n_intervals + self.n_intervals
+        return slice(s, s + self.n_segments)
+
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Z [P, 7], U [N, 2], h [N]) from a decision vector."""
         w = np.asarray(w, dtype=float).reshape(-1)
@@ -136,8 +143,13 @@ class Layout:
         U = w[self.u_slice()].reshape(self.n_intervals, NU)
         return Z, U, w[self.h_slice()].copy()
 
-    def pack(self, Z: np.ndarray, U: np.ndarray, h: np.ndarray) -> np.ndarray:
-        return np.concatenate([np.ravel(Z), np.ravel(U), np.ravel(h)])
+    def pack(
+        self, Z: np.ndarray, U: np.ndarray, h: np.ndarray, tau: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Decision vector; ``tau`` defaults to the per-segment sums of ``h``."""
+        if tau is None:
+            tau = np.bincount(self.segment_of_interval(), weights=h, minlength=self.n_segments)
+        return np.concatenate([np.ravel(Z), np.ravel(U), np.ravel(h), np.ravel(tau)])
 
 
 @dataclass
@@ -190,6 +202,7 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     Z = ca.reshape(w[layout.z_slice()], NZ, P)
     U = ca.reshape(w[layout.u_slice()], NU, N)
     hv = w[layout.h_slice()]
+    tv = w[layout.tau_slice()]
     p = q[:NP]
     wp = ca.reshape(q[NP : NP + 2 * (S + 1)], 2, S + 1)
     T_scale, w_time, w_energy, w_reg, u_scale = (q[NP + 2 * (S + 1) + i] for i in range(N_QEXTRA))
@@ -240,31 +253,35 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     g_mesh = []
     mesh_pen: ca.SX = ca.SX(0)
     starts = np.concatenate([[0], np.cumsum(layout.intervals)])
+    g_tau = [tv[k] - ca.sum1(hv[int(starts[k]) : int(starts[k + 1])]) for k in range(S)]
     for j in range(N):
         k = int(seg_of_int[j])
-        tau_k = ca.sum1(hv[int(starts[k]) : int(starts[k + 1])])
+        tau_k = tv[k]
         nk = layout.intervals[k]
         g_mesh.append(
             ca.vertcat(nk * hv[j] - H_MIN_FRACTION * tau_k, nk * hv[j] - H_MAX_FRACTION * tau_k)
         )
         mesh_pen += (nk * hv[j] / tau_k - 1) ** 2
     f = (
-        w_time * ca.sum1(hv)
+        w_time * ca.sum1(tv)
         + w_energy * energy_total / T_scale**2
         + w_reg * reg_total / u_scale**2
         + MESH_WEIGHT * mesh_pen / N
     )
-    g = ca.vertcat(*g_def, *g_path, *g_mesh, ca.sum1(hv))
+    g = ca.vertcat(*g_def, *g_path, *g_mesh, *g_tau, ca.sum1(tv))
     return w, q, f, g
 
 
 IPOPT_OPTIONS: dict[str, Any] = {
-    "tol": 1e-8,
-    "acceptable_tol": 1e-6,
+    "tol": 1e-6,
+    "acceptable_tol": 1e-4,
     "acceptable_iter": 5,
     "max_iter": 3000,
     "linear_solver": "mumps",
-    "mu_strategy": "adaptive",
+    # monotone barrier from mu = 0.1: the adaptive rule's quality-function search cost more
+    # per iteration than it saved in iterations on the scenario suite
+    "mu_strategy": "monotone",
+    "mu_init": 0.1,
     "print_level": 0,
     "sb": "yes",
     "max_wall_time": 600.0,
