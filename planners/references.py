@@ -57,7 +57,7 @@ def _mass_bands(t: FloatArray) -> FloatArray:
 
 
 def _mass_times(ab: FloatArray, c: FloatArray) -> FloatArray:
-    out = ab[1] * c
+    out: FloatArray = ab[1] * c
     out[:-1] += ab[0, 1:] * c[1:]
     out[1:] += ab[2, :-1] * c[:-1]
     return out
@@ -88,4 +88,5 @@ def bounded_projection(t: FloatArray, b: FloatArray, bound: float) -> FloatArray
         A[2, idx[idx > 0] - 1] = 0.0
         rhs[idx] = fixed[idx] * bound
         c = solve_banded((1, 1), A, rhs)
-    return np.clip(c, -bound, bound)
+    clipped: FloatArray = np.clip(c, -bound, bound)
+    return clipped
