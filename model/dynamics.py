@@ -144,7 +144,8 @@ def _map_eval(fname: str, a: FloatArray, b: FloatArray, params: RobotParams) -> 
     n = a.shape[0]
     if b.shape[0] != n:
         raise ValueError(f"row counts differ: {n} vs {b.shape[0]}")
-    out = f.map(n)(a.T, b.T, params.vector())
+    # a CasADi Function given n columns per input evaluates itself n times (no map build)
+    out = f(a.T, b.T, params.vector())
     return np.asarray(out, dtype=float).T
 
 

@@ -255,8 +255,7 @@ def _solve_once(
 
 def _limit_values(problem: PlanProblem, z: FloatArray) -> FloatArray:
     """Rows of :data:`LIMIT_ROWS` at states z (K, 7), shape (K, 9)."""
-    f = limit_function().map(z.shape[0])
-    return np.asarray(f(z.T, problem.robot.vector()), dtype=float).T
+    return np.asarray(limit_function()(z.T, problem.robot.vector()), dtype=float).T
 
 
 def _limit_ratios(problem: PlanProblem, values: FloatArray) -> dict[str, float]:
