@@ -290,10 +290,11 @@ def motor_kernel(
     isq = int i^2 dt [A^2 s], ebus = int U i dt [J], ipeak [A]; totals (TOT_*); final
     psi_state, i_state (m,). The phases start de-energised.
 
-    Every n_ctrl steps (a control tick) the reference is updated at the start of the step and
-    the electromagnetic torque sum_k T(theta_k, psi_k) is sampled at its end; the torque
-    statistics, the torque error and the mechanical work (trapezoidal in the rotor angle
-    between samples) use these samples; the closed-loop mechanics holds the last sample.
+    Every n_ctrl steps (a control tick) the reference is updated and the electromagnetic
+    torque sum_k T(theta_k, psi_k) is sampled, both at the start of the step; the torque
+    statistics, the torque error, the "untracked" test and the mechanical work (trapezoidal in
+    the rotor angle between samples, closed to the final state) use these samples; the
+    closed-loop mechanics holds the last sample.
     """
     n_th = flux.shape[0] - 2
     n_psi = flux.shape[1] - 1
@@ -441,6 +442,35 @@ def motor_kernel(
                     # chopping mode from the reference point too
                     fall_free[k] = fw - rdot < -slew_min * bk
                     rise_free[k] = fw - rdot > slew_min * bk
+            # torque sample at the tick instant (state at the start of the step, so the
+            # sampling times do not depend on the step), torque error and mechanical work
+            t_total = 0.0
+            untr = False
+            for k in range(m):
+                if psi[k] > 0.0:
+                    thk = theta - k * stroke
+                    if thk < 0.0:
+                        thk += pitch
+                    t_total += torque_lookup(flux, thk * th_scale, psi[k] * psi_scale, n_th, n_psi)
+                r = iref[k]
+                if r > 0.0 and (cur[k] < r - 2.0 * bandk[k] or cur[k] > r + 2.0 * bandk[k]):
+                    untr = True
+            e_mech += 0.5 * (t_sample + t_total) * (theta_unwrapped - theta_sample)
+            t_sample = t_total
+            theta_sample = theta_unwrapped
+            d = t_total - tref
+            err2 += d * d
+            ref2 += tref * tref
+            b_t_sum += t_total
+            b_t_n += 1
+            if t_total < b_t_min:
+                b_t_min = t_total
+            if t_total > b_t_max:
+                b_t_max = t_total
+            b_tref_sum += tref
+            b_w_sum += w
+            if untr:
+                b_untr += 1
         ctrl += 1
         if ctrl == n_ctrl:
             ctrl = 0
@@ -469,8 +499,6 @@ def motor_kernel(
         theta_unwrapped += dth
 
         # ---- phases ----------------------------------------------------------------------------
-        untr = False
-        t_total = 0.0
         for k in range(m):
             r = iref[k]
             ps = psi[k]
@@ -574,33 +602,11 @@ def motor_kernel(
                 bmin_i[k] = i1
             if i1 > bmax_i[k]:
                 bmax_i[k] = i1
-            if tick:
-                if ps1 > 0.0:
-                    t_total += torque_lookup(flux, xk, ps1 * psi_scale, n_th, n_psi)
-                if r > 0.0 and (i1 < r - 2.0 * bandk[k] or i1 > r + 2.0 * bandk[k]):
-                    untr = True
 
-        # ---- torque sample (control ticks), mechanics, accumulators -----------------------------
-        if tick:
-            e_mech += 0.5 * (t_sample + t_total) * (theta_unwrapped - theta_sample)
-            t_sample = t_total
-            theta_sample = theta_unwrapped
-            d = t_total - tref
-            err2 += d * d
-            ref2 += tref * tref
-            b_t_sum += t_total
-            b_t_n += 1
-            if t_total < b_t_min:
-                b_t_min = t_total
-            if t_total > b_t_max:
-                b_t_max = t_total
-            b_tref_sum += tref
-            b_w_sum += w
+        # ---- mechanics (closed loop) and accumulators ----------------------------------------
         if closed:
             tl = t_load if t + h > t_load_at else 0.0
             w += h * (t_sample - tl - Bf * w) / J
-        if untr:
-            b_untr += 1  # counted at ticks only
         if any_clamped:
             b_clamp += 1
 
@@ -634,6 +640,15 @@ def motor_kernel(
             bucket += 1
             pos = 0
 
+    # close the mechanical work from the last torque sample to the final state
+    t_total = 0.0
+    for k in range(m):
+        if psi[k] > 0.0:
+            thk = theta - k * stroke
+            if thk < 0.0:
+                thk += pitch
+            t_total += torque_lookup(flux, thk * th_scale, psi[k] * psi_scale, n_th, n_psi)
+    e_mech += 0.5 * (t_sample + t_total) * (theta_unwrapped - theta_sample)
     totals[TOT_EMECH] = e_mech
     totals[TOT_ERR2] = err2 * dt_ctrl
     totals[TOT_REF2] = ref2 * dt_ctrl

@@ -37,12 +37,11 @@ Caching: :func:`envelope` is memoised per parameter set; the default motor's env
 stored in ``model/data/default_motor.json`` (key ``"envelope"``) with the SHA-256 of the motor
 parameters, of these settings and of the simulation code, and is used only when all match
 (otherwise it is recomputed on first use, about 2 s). Regenerate it with
-``python -m model.srm.envelope --write``.
+``python -m model.srm envelope --write``.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 from dataclasses import dataclass
@@ -298,7 +297,8 @@ def base_speed(motor: MotorParams) -> float:
     return envelope(motor).base_speed
 
 
-def _write_default() -> Path:  # pragma: no cover - maintenance command
+def write_default_envelope() -> Path:  # pragma: no cover - maintenance command
+    """Compute the default motor's envelope and store it in ``model/data/default_motor.json``."""
     motor = default_motor()
     env = compute_envelope(motor)
     path = Path(str(resources.files("model").joinpath("data/default_motor.json")))
@@ -306,7 +306,7 @@ def _write_default() -> Path:  # pragma: no cover - maintenance command
     data["envelope"] = {
         "motor_key": motor_key(motor),
         "settings": _settings(),
-        "note": "computed by `python -m model.srm.envelope --write`; see model/srm/envelope.py",
+        "note": "computed by `python -m model.srm envelope --write`; see model/srm/envelope.py",
         "speeds": [round(float(x), 6) for x in env.speeds],
         "motoring": [round(float(x), 6) for x in env.motoring],
         "braking": [round(float(x), 6) for x in env.braking],
@@ -314,21 +314,3 @@ def _write_default() -> Path:  # pragma: no cover - maintenance command
     }
     path.write_text(json.dumps(data, indent=2) + "\n", "utf-8")
     return path
-
-
-def main() -> None:  # pragma: no cover - command line
-    """``python -m model.srm.envelope [--write]``: print (and store) the default envelope."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--write", action="store_true", help="store it in default_motor.json")
-    args = ap.parse_args()
-    if args.write:
-        print(f"wrote {_write_default()}")
-        _profile_data.cache_clear()
-    env = envelope(default_motor())
-    print(f"base speed {env.base_speed:.1f} rad/s, standstill {env.standstill_torque:.3f} N m")
-    for w, a, b in zip(env.speeds, env.motoring, env.braking, strict=True):
-        print(f"{w:9.1f} rad/s  motoring {a:7.3f} N m  braking {b:7.3f} N m")
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

@@ -36,10 +36,10 @@ K2 = (L_d - L_sat)/K1:
     L_inc = L_q + f(d) [ (L_sat - L_q) + K1 K2 e^{-K2 i} ]
 
 with f'(theta) = df/dtheta = sgn(tau_r/2 - theta) 6 d (S - d) / S^3 >= 0 on the rising half.
-psi is strictly increasing and concave in i, so Newton's method started at i = 0 approaches
-the root monotonically from below; it is kept inside the bracket [0, psi / L_min] with
-L_min = (1 - f) L_q + f L_sat (the slope of psi as i -> infinity) and falls back to bisection
-if an iterate leaves it.
+psi is strictly increasing and concave in i, so its slope falls from L_0 = L_q + f (L_d - L_q)
+at i = 0 to L_min = (1 - f) L_q + f L_sat as i -> infinity and the root lies in
+[psi / L_0, psi / L_min]. Newton's method started at the left end stays left of the root and
+increases monotonically to it; an iterate leaving the bracket is replaced by bisection.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ from model.srm.params import (
 FloatArray = NDArray[np.float64]
 
 _NEWTON_MAX_ITER = 100
-_REL_TOL = 1e-14
+_REL_TOL = 1e-13
 
 
 def _arr(x: ArrayLike) -> FloatArray:
@@ -295,16 +295,17 @@ class SaturatingModel(MagneticModel):
         return np.asarray(self.torque_factor(theta) * self._sat(_arr(i)), dtype=np.float64)
 
     def current(self, theta: ArrayLike, psi: ArrayLike) -> FloatArray:
-        """Safeguarded Newton from i = 0 (monotone for the concave psi(i)), bracket [0, hi]."""
+        """Safeguarded Newton from psi / L_0 (monotone for the concave psi(i)), see module."""
         f = self.shape(theta)
         ps = np.maximum(_arr(psi), 0.0)
         f, ps = np.broadcast_arrays(f, ps)
         f = np.array(f, dtype=np.float64)
         ps = np.array(ps, dtype=np.float64)
         slope_inf = (1.0 - f) * self.L_q + f * self.L_sat  # dpsi/di as i -> inf (a lower bound)
-        lo = np.zeros_like(ps)
+        slope_0 = self.L_q + f * (self.L_d - self.L_q)  # dpsi/di at i = 0 (an upper bound)
+        lo = ps / slope_0  # psi(i) <= slope_0 i, so the root is >= psi / slope_0
         hi = ps / slope_inf
-        i = np.zeros_like(ps)
+        i = lo.copy()  # left of the root: Newton then increases monotonically to it
         for _ in range(_NEWTON_MAX_ITER):
             r = self.L_q * i + f * self._sat(i) - ps
             lo = np.where(r <= 0.0, i, lo)
@@ -314,7 +315,7 @@ class SaturatingModel(MagneticModel):
             nxt = i - step
             bad = (nxt < lo) | (nxt > hi) | ~np.isfinite(nxt)
             nxt = np.where(bad, 0.5 * (lo + hi), nxt)
-            done = np.abs(nxt - i) <= _REL_TOL * np.maximum(1.0, np.abs(nxt))
+            done = (np.abs(nxt - i) <= _REL_TOL * np.maximum(1.0, np.abs(nxt))) | (hi - lo <= 0.0)
             i = nxt
             if bool(np.all(done)):
                 break
@@ -341,7 +342,7 @@ class SaturatingModel(MagneticModel):
                 nxt = i - r / dbdi
             bad = (nxt < lo) | (nxt > hi) | ~np.isfinite(nxt)
             nxt = np.where(bad, 0.5 * (lo + hi), nxt)
-            done = np.abs(nxt - i) <= _REL_TOL * np.maximum(1.0, np.abs(nxt))
+            done = (np.abs(nxt - i) <= _REL_TOL * np.maximum(1.0, np.abs(nxt))) | (hi - lo <= 0.0)
             i = nxt
             if bool(np.all(done)):
                 break

@@ -28,10 +28,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from model.direct import DirectResult
 from model.params import RobotParams
 from model.srm import drive
 from model.srm.params import MotorParams
@@ -41,7 +43,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 DEFAULT_STEP = 1e-6  #: simulation step h [s] (justified in docs/srm.md)
-DEFAULT_CONTROL_PERIOD = 5e-6  #: period of the digital reference update [s]
+DEFAULT_CONTROL_PERIOD = 10e-6  #: period of the digital reference update (100 kHz) [s]
 DEFAULT_OUTPUT_PERIOD = 1e-3  #: default output bucket [s]
 MAX_STEPS = 400_000_000  #: refuse runs longer than this many steps per motor
 MAX_BUCKETS = 2_000_000  #: refuse more output buckets than this
@@ -512,6 +514,30 @@ def _stack(
         energy_residual=np.array([a.energy_residual, b.energy_residual]),
         rotor_angle_end=rotor_end,
         wheel_angle_end=(rotor_end - np.array(theta0)) / robot.gear_ratio,
+    )
+
+
+def simulate_drives_from_direct(
+    robot: RobotParams,
+    motor: MotorParams,
+    direct: DirectResult,
+    **options: Any,
+) -> DriveResult:
+    """:func:`simulate_drives` along a direct-problem result (:func:`model.direct.simulate`).
+
+    Uses its time grid, its motor torques (columns left, right) and the motor speeds of its
+    states; ``options`` are passed on (output_period, step, ...).
+    """
+    wl, wr = motor_speeds_from_states(robot, direct.states)
+    return simulate_drives(
+        robot,
+        motor,
+        direct.t,
+        direct.torques[:, 0],
+        direct.torques[:, 1],
+        wl,
+        wr,
+        **options,
     )
 
 

@@ -17,7 +17,7 @@ from model.srm.params import MotorParams
 
 
 def test_default_envelope_is_stored_for_these_parameters(motor: MotorParams) -> None:
-    assert _stored(motor) is not None  # regenerate with python -m model.srm.envelope --write
+    assert _stored(motor) is not None  # regenerate with python -m model.srm envelope --write
 
 
 def test_envelope_shape_and_limits(motor: MotorParams) -> None:
