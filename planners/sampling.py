@@ -17,6 +17,7 @@ from planners.collocation import (
     DEGREE,
     derivative_interpolation_matrix,
     interpolation_matrix,
+    radau_points,
 )
 from planners.transcription import Layout
 
@@ -54,8 +55,6 @@ class Solution:
 
     def point_times(self) -> FloatArray:
         """Time of every collocation point, shape (P,)."""
-        from planners.collocation import radau_points
-
         c = radau_points()[1:]
         inner = (self.t_start[:, None] + self.h[:, None] * c[None, :]).ravel()
         return np.concatenate([[0.0], inner])

@@ -1,0 +1,135 @@
+"""Bounds, parameters and the initial decision vector of one NLP solve.
+
+Waypoint positions, headings, stops and every limit enter the cached NLP of
+:mod:`planners.transcription` only through the bounds and the parameter vector built here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from model.dynamics import FloatArray
+from planners.collocation import radau_points
+from planners.guess import PathGuess
+from planners.problem import PlanProblem
+from planners.transcription import Layout
+
+#: the NLP imposes the point limits tightened by this fraction, so that the polynomials
+#: between collocation points (and the torques of eq. 15 on them) stay within DENSE_TOLERANCE
+LIMIT_MARGIN = 1e-3
+FREE_RAMP_TIME = 1e-3  # s: a rate limit this fast counts as "no rate limit" at the ends
+REG_WEIGHT = 1e-3
+
+
+@dataclass
+class Bounds:
+    lbw: FloatArray
+    ubw: FloatArray
+    lbg: FloatArray
+    ubg: FloatArray
+
+
+def _inf(v: float | None) -> float:
+    return math.inf if v is None else float(v)
+
+
+def nlp_bounds(
+    problem: PlanProblem,
+    layout: Layout,
+    psi_guess: FloatArray,
+    *,
+    use_duration: bool,
+    use_corridor: bool = True,
+    torque_scale: float = 1.0,
+) -> Bounds:
+    lim = problem.limits
+    P, N, S = layout.n_points, layout.n_intervals, layout.n_segments
+    keep = 1.0 - LIMIT_MARGIN
+    tmax = lim.motor_torque * torque_scale * keep
+    v_hi = _inf(lim.speed) * keep
+    v_lo = -v_hi if problem.allow_reverse else 0.0
+    om = _inf(lim.angular_speed) * keep
+    lz = np.tile([-np.inf, -np.inf, -np.inf, v_lo, -om, -tmax, -tmax], (P, 1))
+    uz = np.tile([np.inf, np.inf, np.inf, v_hi, om, tmax, tmax], (P, 1))
+    bp = layout.boundary_points()
+    rate = lim.torque_rate
+    free_ends = lim.motor_torque / rate < FREE_RAMP_TIME
+    for k, wpt in enumerate(problem.waypoints):
+        i = int(bp[k])
+        lz[i, 0:2] = uz[i, 0:2] = (wpt.x, wpt.y)
+        if wpt.heading is not None:
+            target = wpt.heading + 2 * math.pi * round((psi_guess[k] - wpt.heading) / (2 * math.pi))
+            lz[i, 2] = uz[i, 2] = target
+        if wpt.stop or k in (0, S):
+            lz[i, 3:5] = uz[i, 3:5] = 0.0
+        if k in (0, S) and not free_ends:
+            lz[i, 5:7] = uz[i, 5:7] = 0.0
+    lu = np.full((N, 2), -rate)
+    uu = np.full((N, 2), rate)
+    lbw = layout.pack(lz, lu, np.full(N, 1e-4), np.full(S, 1e-3))
+    ubw = layout.pack(uz, uu, np.full(N, 1e3), np.full(S, 1e4))
+
+    n_def = layout.n_defects
+    W, Pw, alat = (
+        _inf(v) * keep for v in (lim.motor_speed, lim.motor_power, lim.lateral_acceleration)
+    )
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    seg_pt = layout.segment_of_point()
+    cw = _inf(problem.corridor) if use_corridor else math.inf
+    magnitude = {"motor_speed": (W, W), "motor_power": (Pw, Pw), "lateral_acceleration": (alat,)}
+    lo_cols: list[FloatArray] = []
+    hi_cols: list[FloatArray] = []
+    for fam in layout.families:
+        for bnd in magnitude.get(fam, ()):
+            lo_cols.append(np.full(P, -bnd))
+            hi_cols.append(np.full(P, bnd))
+    if "corridor" in layout.families:
+        lo_cols += [np.full(P, -cw), np.full(P, -cw)]
+        hi_cols += [np.full(P, cw), seg_len[seg_pt] + cw]
+    lo_rows = np.column_stack(lo_cols).ravel() if lo_cols else np.zeros(0)
+    hi_rows = np.column_stack(hi_cols).ravel() if hi_cols else np.zeros(0)
+    if use_duration and problem.duration is not None:
+        dur_lo = dur_hi = problem.duration
+    else:
+        dur_lo, dur_hi = 0.0, math.inf
+    mesh_lo = np.tile([0.0, -np.inf], N)
+    mesh_hi = np.tile([np.inf, 0.0], N)
+    lbg = np.concatenate([np.zeros(n_def), lo_rows, mesh_lo, np.zeros(S), [dur_lo]])
+    ubg = np.concatenate([np.zeros(n_def), hi_rows, mesh_hi, np.zeros(S), [dur_hi]])
+    return Bounds(lbw, ubw, lbg, ubg)
+
+
+def nlp_parameters(problem: PlanProblem, w_time: float, w_energy: float) -> FloatArray:
+    lim = problem.limits
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    u_scale = lim.motor_torque / 0.05
+    return np.concatenate(
+        [
+            problem.robot.vector(),
+            pts.ravel(),
+            [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale],
+        ]
+    )
+
+
+def initial_decision(layout: Layout, guess: PathGuess) -> FloatArray:
+    """Decision vector from a guess: each segment's points at the guess's own times."""
+    seg_int = layout.segment_of_interval()
+    tau = np.diff(guess.waypoint_times)
+    c = radau_points()
+    times = [np.array([0.0])]
+    for j in range(layout.n_intervals):
+        k = int(seg_int[j])
+        j0 = j - int(np.sum(layout.intervals[:k]))
+        base = guess.waypoint_times[k] + tau[k] * (j0 + c[1:]) / layout.intervals[k]
+        times.append(base)
+    Zg = guess.at(np.concatenate(times))
+    h = tau[seg_int] / np.asarray(layout.intervals)[seg_int]
+    T_end = Zg[3::3, 5:7]
+    T_start = Zg[0:-1:3, 5:7]
+    U = (T_end - T_start) / h[:, None]
+    return layout.pack(Zg, U, h)

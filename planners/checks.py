@@ -1,0 +1,101 @@
+"""Evaluate limits on the collocation polynomials: dense checks, samples, torque references."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from model.dynamics import FloatArray, state_derivative, wheel_torques_for
+from planners.constraints import LIMIT_ROWS, limit_function
+from planners.problem import PlanProblem
+from planners.references import bounded_projection, hat_loads
+from planners.sampling import Solution
+
+DENSE_TOLERANCE = 1e-3  # relative excess over a limit that triggers refinement
+REFERENCE_OVERSAMPLING = 16  # fine-grid points per output sample for the projection
+
+
+def limit_values(problem: PlanProblem, z: FloatArray) -> FloatArray:
+    """Rows of :data:`LIMIT_ROWS` at states z (K, 7), shape (K, 9)."""
+    return np.asarray(limit_function()(z.T, problem.robot.vector()), dtype=float).T
+
+
+def limit_ratios(problem: PlanProblem, values: FloatArray) -> dict[str, float]:
+    lim = problem.limits.model_dump()
+    ratios: dict[str, float] = {}
+    for r, (_, field) in enumerate(LIMIT_ROWS):
+        bound = lim.get(field)
+        if bound is None:
+            continue
+        ratios[field] = max(ratios.get(field, 0.0), float(np.max(np.abs(values[:, r])) / bound))
+    return ratios
+
+
+def reference_torques(problem: PlanProblem, z: FloatArray, zdot: FloatArray) -> FloatArray:
+    """Motor-side torques (K, 2) from eq. (15) on sampled states and their derivatives."""
+    robot = problem.robot
+    M = wheel_torques_for(robot, z[:, :5], zdot[:, 3:5])
+    return M / (robot.gear_efficiency * robot.gear_ratio)
+
+
+def sampled(problem: PlanProblem, sol: Solution, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(z, zdot) at ``t`` from the polynomials; at t = 0 zdot comes from eq. (9)."""
+
+    def f(z: FloatArray) -> FloatArray:
+        return state_derivative(problem.robot, z[:, :5], z[:, 5:7])
+
+    return sol.evaluate_consistent(t, f)
+
+
+def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], set[int]]:
+    """Dense limit ratios and the segments where a limit is exceeded beyond tolerance.
+
+    The grid is the union of 12 points per mesh interval and the output sample times."""
+    t = np.union1d(sol.dense_times(), sample_times(sol.duration, problem.sample_period))
+    z, zdot = sampled(problem, sol, t)
+    vals = limit_values(problem, z)
+    vals[:, 0:2] = reference_torques(problem, z, zdot)
+    ratios = limit_ratios(problem, vals)
+    lim = problem.limits.model_dump()
+    bad: set[int] = set()
+    j = np.clip(np.searchsorted(sol.t_start, t, side="right") - 1, 0, sol.h.size - 1)
+    seg = sol.layout.segment_of_interval()[j]
+    for r, (_, field) in enumerate(LIMIT_ROWS):
+        bound = lim.get(field)
+        if bound is None:
+            continue
+        over = np.abs(vals[:, r]) > bound * (1 + DENSE_TOLERANCE)
+        bad.update(int(s) for s in np.unique(seg[over]))
+    if problem.corridor is not None:
+        pts = np.array([[w.x, w.y] for w in problem.waypoints])
+        d = pts[seg + 1] - pts[seg]
+        e = d / np.linalg.norm(d, axis=1, keepdims=True)
+        rel = z[:, 0:2] - pts[seg]
+        lat = np.abs(e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0])
+        ratios["corridor"] = float(np.max(lat) / problem.corridor)
+        bad.update(int(s) for s in np.unique(seg[lat > problem.corridor * (1 + DENSE_TOLERANCE)]))
+    return ratios, bad
+
+
+def sample_times(duration: float, period: float) -> FloatArray:
+    """0, period, 2 period, ... and exactly ``duration`` last (shape (K,))."""
+    n = math.floor(duration / period + 1e-9)
+    t: FloatArray = np.arange(n + 1, dtype=float) * period
+    if duration - t[-1] > 1e-9 * max(1.0, duration):
+        t = np.append(t, duration)
+    else:
+        t[-1] = duration
+    return t
+
+
+def torque_samples(problem: PlanProblem, sol: Solution, t: FloatArray) -> FloatArray:
+    """Motor torque references (K, 2) on the grid ``t``: eq. (15) on the polynomials,
+    projected onto linear interpolation within the torque limit (:mod:`planners.references`).
+    """
+    fine = np.linspace(0.0, sol.duration, REFERENCE_OVERSAMPLING * t.size)
+    tf = np.union1d(fine, np.concatenate([t, sol.t_start]))
+    z, zdot = sampled(problem, sol, tf)
+    loads = hat_loads(t, tf, reference_torques(problem, z, zdot))
+    bound = problem.limits.motor_torque
+    return np.column_stack([bounded_projection(t, loads[:, c], bound) for c in range(2)])
