@@ -124,10 +124,10 @@ def flux_lookup(flux: np.ndarray, x: float, y: float, n_th: int, n_psi: int) -> 
 def freewheel_slope(
     fwt: np.ndarray, x: float, i: float, i_scale: float, R: float, w: float
 ) -> tuple[float, float]:
-    """(di/dt [A/s] of a freewheeling phase (U = 0), L_inc [H]) at table angle x, current i.
+    """(di/dt [A/s] of a freewheeling phase (U = 0), 1 / L_inc [1/H]) at table angle x, current i.
 
-    di/dt = -(R i + w dpsi/dtheta) / L_inc, with L_inc and dpsi/dtheta read bilinearly from
-    the freewheel table (:mod:`model.srm.tables`).
+    di/dt = -(R i + w dpsi/dtheta) / L_inc, from the freewheel table's 1/L_inc and
+    (dpsi/dtheta)/L_inc read bilinearly (:mod:`model.srm.tables`).
     """
     n_i = fwt.shape[1] - 1
     j = int(x)
@@ -137,13 +137,12 @@ def freewheel_slope(
     if k > n_i - 1:
         k = n_i - 1
     wy = y - k
-    la = fwt[j, k, 0] + (fwt[j, k + 1, 0] - fwt[j, k, 0]) * wy
-    lb = fwt[j + 1, k, 0] + (fwt[j + 1, k + 1, 0] - fwt[j + 1, k, 0]) * wy
-    ea = fwt[j, k, 1] + (fwt[j, k + 1, 1] - fwt[j, k, 1]) * wy
-    eb = fwt[j + 1, k, 1] + (fwt[j + 1, k + 1, 1] - fwt[j + 1, k, 1]) * wy
-    lin = la + (lb - la) * wx
-    emf = ea + (eb - ea) * wx
-    return -(R * i + w * emf) / lin, lin
+    pa = fwt[j, k, 0] + (fwt[j, k + 1, 0] - fwt[j, k, 0]) * wy
+    pb = fwt[j + 1, k, 0] + (fwt[j + 1, k + 1, 0] - fwt[j + 1, k, 0]) * wy
+    qa = fwt[j, k, 1] + (fwt[j, k + 1, 1] - fwt[j, k, 1]) * wy
+    qb = fwt[j + 1, k, 1] + (fwt[j + 1, k + 1, 1] - fwt[j + 1, k, 1]) * wy
+    inv_l = pa + (pb - pa) * wx
+    return -R * i * inv_l - w * (qa + (qb - qa) * wx), inv_l
 
 
 @njit(cache=True)
@@ -314,6 +313,7 @@ def motor_kernel(
     dt_ctrl = n_ctrl * h
     inv_dt_ctrl = 1.0 / dt_ctrl
     band_floor = 0.5 * band
+    half_v_tau = 0.5 * vdc * MIN_BAND_CROSSING_TIME
     slew_min = 2.0 / SOFT_CHOP_CROSSING_TIME  # [1/s] times the band: 2 b / tau
 
     psi = np.zeros(m)
@@ -343,6 +343,7 @@ def motor_kernel(
         w, ptr_w = _interp(ts, speed, t0, ptr_w)
     tref = 0.0
     any_clamped = False
+    all_idle = True
     t_sample = 0.0
     theta_sample = theta0
     bucket = 0
@@ -427,8 +428,8 @@ def motor_kernel(
                 thp = theta - k * stroke
                 if thp < 0.0:
                     thp += pitch
-                fw, linc = freewheel_slope(fwt, thp * th_scale, rk, i_scale, R, w)
-                bmin = vdc * MIN_BAND_CROSSING_TIME / (2.0 * linc)
+                fw, inv_l = freewheel_slope(fwt, thp * th_scale, rk, i_scale, R, w)
+                bmin = half_v_tau * inv_l
                 if bk < bmin:
                     bk = bmin
                 if rk + bk > i_lim:
@@ -446,7 +447,10 @@ def motor_kernel(
             # sampling times do not depend on the step), torque error and mechanical work
             t_total = 0.0
             untr = False
+            all_idle = True
             for k in range(m):
+                if psi[k] > 0.0 or iref[k] > 0.0:
+                    all_idle = False
                 if psi[k] > 0.0:
                     thk = theta - k * stroke
                     if thk < 0.0:
@@ -498,8 +502,8 @@ def motor_kernel(
             theta += pitch
         theta_unwrapped += dth
 
-        # ---- phases ----------------------------------------------------------------------------
-        for k in range(m):
+        # ---- phases (none can start before the next tick if all were idle at this one) --------
+        for k in range(0 if all_idle else m):
             r = iref[k]
             ps = psi[k]
             if r <= 0.0 and ps <= 0.0:

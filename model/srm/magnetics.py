@@ -197,9 +197,13 @@ class TrapezoidalLinear(LinearModel):
         return np.asarray(self.L_a - (self.L_a - self.L_u) * x, dtype=np.float64)
 
     def inductance_dtheta(self, theta: ArrayLike) -> FloatArray:
+        """dL/dtheta; at a corner (within 1e-12 rad) the mean of the one-sided slopes."""
         d, s = self._d(theta)
-        on_ramp = (d > 0.5 * self.w_a) & (d < 0.5 * self.w_a + self.w_r)
-        return np.asarray(np.where(on_ramp, s * self.slope, 0.0), dtype=np.float64)
+        c0, c1 = 0.5 * self.w_a, 0.5 * self.w_a + self.w_r
+        on_ramp = (d > c0) & (d < c1)
+        corner = (np.abs(d - c0) <= 1e-12) | (np.abs(d - c1) <= 1e-12)
+        val = np.where(on_ramp, s * self.slope, np.where(corner, 0.5 * s * self.slope, 0.0))
+        return np.asarray(val, dtype=np.float64)
 
 
 class FourierLinear(LinearModel):

@@ -11,9 +11,10 @@ Flux table (current and torque from the flux-linkage state):
 
 Freewheel table (the chopping-mode decision, evaluated at the reference current):
     grid theta_j as above, i_k = k 1.5 I_max / N_I,
-    freewheel[j, k, 0] = L_inc(theta_j, i_k)              [H]
-    freewheel[j, k, 1] = dpsi/dtheta(theta_j, i_k)          [Wb/rad]
-    so that a freewheeling phase (U = 0) has di/dt = -(R i + omega dpsi/dtheta) / L_inc.
+    freewheel[j, k, 0] = 1 / L_inc(theta_j, i_k)                    [1/H]
+    freewheel[j, k, 1] = dpsi/dtheta(theta_j, i_k) / L_inc(theta_j, i_k)   [A/rad]
+    so that a freewheeling phase (U = 0) has di/dt = -(R i + omega dpsi/dtheta) / L_inc
+    = -R i [0] - omega [1].
     Shape (N_theta + 2, N_I + 1, 2).
 
 Reference table (phase current reference from the motor torque reference):
@@ -54,7 +55,7 @@ class DriveTables:
 
     flux: FloatArray  #: (N_THETA+2, N_PSI+1, 2): current [A], torque [N m]
     ref: FloatArray  #: (N_THETA+2, N_U+1): phase current reference [A]
-    freewheel: FloatArray  #: (N_THETA+2, N_I+1, 2): L_inc [H], dpsi/dtheta [Wb/rad]
+    freewheel: FloatArray  #: (N_THETA+2, N_I+1, 2): 1/L_inc [1/H], (dpsi/dtheta)/L_inc [A/rad]
     current_scale: float  #: N_I / (1.5 I_max) [1/A]
     theta_scale: float  #: N_THETA / tau_r [1/rad]
     psi_scale: float  #: N_PSI / psi_max [1/Wb]
@@ -105,9 +106,8 @@ def drive_tables(motor: MotorParams) -> DriveTables:
     ref = np.ascontiguousarray(iref)
     icur = np.linspace(0.0, i_top, N_I + 1)
     th3, i3 = np.meshgrid(theta, icur, indexing="ij")
-    fw = np.ascontiguousarray(
-        np.stack([model.incremental_inductance(th3, i3), model.flux_dtheta(th3, i3)], axis=-1)
-    )
+    linc = model.incremental_inductance(th3, i3)
+    fw = np.ascontiguousarray(np.stack([1.0 / linc, model.flux_dtheta(th3, i3) / linc], axis=-1))
     return DriveTables(
         flux=_pad(flux),
         ref=_pad(ref),
