@@ -81,17 +81,27 @@ def nlp_bounds(
     seg_pt = layout.segment_of_point()
     cw = _inf(problem.corridor) if use_corridor else math.inf
     magnitude = {"motor_speed": (W, W), "motor_power": (Pw, Pw), "lateral_acceleration": (alat,)}
-    lo_cols: list[FloatArray] = []
-    hi_cols: list[FloatArray] = []
-    for fam in layout.families:
-        for bnd in magnitude.get(fam, ()):
-            lo_cols.append(np.full(P, -bnd))
-            hi_cols.append(np.full(P, bnd))
-    if "corridor" in layout.families:
-        lo_cols += [np.full(P, -cw), np.full(P, -cw)]
-        hi_cols += [np.full(P, cw), seg_len[seg_pt] + cw]
-    lo_rows = np.column_stack(lo_cols).ravel() if lo_cols else np.zeros(0)
-    hi_rows = np.column_stack(hi_cols).ravel() if hi_cols else np.zeros(0)
+
+    def rows(seg: np.ndarray) -> tuple[FloatArray, FloatArray]:
+        """Lower/upper bounds of the path rows at points of segments ``seg``, flattened."""
+        n = seg.size
+        lo_cols: list[FloatArray] = []
+        hi_cols: list[FloatArray] = []
+        for fam in layout.families:
+            for bnd in magnitude.get(fam, ()):
+                lo_cols.append(np.full(n, -bnd))
+                hi_cols.append(np.full(n, bnd))
+        if "corridor" in layout.families:
+            lo_cols += [np.full(n, -cw), np.full(n, -cw)]
+            hi_cols += [np.full(n, cw), seg_len[seg] + cw]
+        if not lo_cols:
+            return np.zeros(0), np.zeros(0)
+        return np.column_stack(lo_cols).ravel(), np.column_stack(hi_cols).ravel()
+
+    lo_pts, hi_pts = rows(seg_pt)
+    lo_mid, hi_mid = rows(layout.segment_of_interval())
+    lo_rows = np.concatenate([lo_pts, lo_mid])
+    hi_rows = np.concatenate([hi_pts, hi_mid])
     if use_duration and problem.duration is not None:
         dur_lo = dur_hi = problem.duration
     else:

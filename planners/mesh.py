@@ -10,10 +10,11 @@ from planners.problem import PlanProblem
 from planners.transcription import FAMILIES
 
 MIN_INTERVALS = 4
-MAX_INTERVALS = 64
+MAX_INITIAL_INTERVALS = 64
+MAX_INTERVALS = 128  # after refinement
 METRES_PER_INTERVAL = 0.75
 RADIANS_PER_INTERVAL = math.pi / 8
-INTERVAL_BUCKETS = (4, 5, 6, 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, 48, 56, 64)
+INTERVAL_BUCKETS = (4, 5, 6, 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80, 96, 112, 128)
 
 
 def active_families(problem: PlanProblem, *, use_corridor: bool = True) -> tuple[str, ...]:
@@ -38,6 +39,8 @@ def bucket(n: int) -> int:
 def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
     """Intervals per segment: 2 + length / 0.75 m + turning / (pi/8), bucketed, in [4, 64].
 
+    Refinement (in :func:`planners.solve.plan`) may double a segment up to 128.
+
     Turning of a segment is half the heading change at each of its ends (chord directions,
     or the given headings at the ends).
     """
@@ -55,5 +58,5 @@ def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
         if k == len(length) - 1 and problem.waypoints[-1].heading is not None:
             t_out = abs(float(np.angle(np.exp(1j * (problem.waypoints[-1].heading - ang[-1])))))
         n = 2 + length[k] / METRES_PER_INTERVAL + (t_in + t_out) / RADIANS_PER_INTERVAL
-        out.append(bucket(int(min(max(math.ceil(n), MIN_INTERVALS), MAX_INTERVALS))))
+        out.append(bucket(int(min(max(math.ceil(n), MIN_INTERVALS), MAX_INITIAL_INTERVALS))))
     return tuple(out)

@@ -13,6 +13,7 @@ from typing import Annotated, Any, Self
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from model.params import RobotParams, default_robot
+from model.srm import MotorParams, default_motor
 
 MAX_WAYPOINTS = 200
 MIN_WAYPOINT_SPACING = 0.01  # m: consecutive waypoints closer than this are rejected
@@ -77,6 +78,11 @@ class Limits(BaseModel):
     lateral_acceleration: Annotated[
         float | None, Field(gt=0.0, le=100.0, allow_inf_nan=False, description="[m/s^2]")
     ] = None
+    motor_envelope: bool = Field(
+        default=False,
+        description="also keep each motor inside its SRM torque-speed envelope at the bus "
+        "voltage (tightens motor_torque, motor_power and motor_speed, see planners.envelope)",
+    )
 
     @property
     def torque_rate(self) -> float:
@@ -102,6 +108,7 @@ class PlanProblem(BaseModel):
         float | None, Field(gt=0.0, le=100.0, allow_inf_nan=False, description="[m]")
     ] = None
     robot: RobotParams = Field(default_factory=default_robot)
+    motor: MotorParams = Field(default_factory=default_motor)
     sample_period: Annotated[float, Field(ge=1e-3, le=1.0, allow_inf_nan=False)] = 0.01
 
     @model_validator(mode="after")
@@ -115,6 +122,27 @@ class PlanProblem(BaseModel):
         if self.objective is Objective.energy and self.duration is None:
             raise ValueError("objective 'energy' needs a 'duration'")
         return self
+
+    def resolved(self) -> PlanProblem:
+        """This problem with ``limits.motor_envelope`` applied to the numeric limits."""
+        if not self.limits.motor_envelope:
+            return self
+        from planners.envelope import envelope_limits
+
+        env = envelope_limits(self.motor)
+        lim = self.limits
+
+        def tighter(mine: float | None, theirs: float) -> float:
+            return theirs if mine is None else min(mine, theirs)
+
+        new = lim.model_copy(
+            update={
+                "motor_torque": tighter(lim.motor_torque, env.motor_torque),
+                "motor_power": tighter(lim.motor_power, env.motor_power),
+                "motor_speed": tighter(lim.motor_speed, env.motor_speed),
+            }
+        )
+        return self.model_copy(update={"limits": new})
 
     @classmethod
     def from_request(cls, body: dict[str, Any], robot: RobotParams | None = None) -> PlanProblem:

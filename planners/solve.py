@@ -19,6 +19,7 @@ import numpy as np
 
 from model.direct import simulate
 from model.dynamics import FloatArray, wheel_speeds
+from model.srm import envelope_torque
 from planners.bounds import Bounds, initial_decision, nlp_bounds, nlp_parameters
 from planners.checks import (
     dense_check,
@@ -214,6 +215,10 @@ def _build_result(problem: PlanProblem, out: _Outcome, message: str) -> PlanResu
     vals = limit_values(problem, z)
     vals[:, 0:2] = T
     ratios = limit_ratios(problem, vals)
+    if problem.limits.motor_envelope:
+        wm = np.column_stack([traj.motor_speed_left, traj.motor_speed_right])
+        cap = envelope_torque(problem.motor, wm, np.sign(T))
+        ratios["motor_envelope"] = float(np.max(np.abs(T) / np.maximum(cap, 1e-12)))
     wpt_times = sol.waypoint_times
     # open-loop re-simulation of the returned torque samples (linear interpolation)
     x0 = z[0, :5]
@@ -338,6 +343,7 @@ def plan(
     """
     cache = cache or DEFAULT_CACHE
     deadline = time.perf_counter() + time_limit
+    problem = problem.resolved()
     guess = (_guess_from_result(warm_start) if warm_start is not None else None) or initial_guess(
         problem
     )

@@ -25,7 +25,9 @@ Objective:  w_time sum tau_k + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
 
 Constraints g, in order: collocation defects (7 x 3 per interval, = 0); per point the
 active general limit rows (those of :data:`planners.constraints.G_ROWS` whose limit is given)
-and, with a corridor, the two corridor offsets of its segment; the mesh-ratio rows (2 per
+and, with a corridor, the two corridor offsets of its segment; the same rows at every
+interval's midpoint (tau = 1/2, where a product such as T omega_m of a linear T and a cubic
+omega_m is least watched by the points); the mesh-ratio rows (2 per
 interval); tau_k - sum h_j = 0 (one per segment); the total duration sum tau_k.
 Waypoint positions, headings, stops and the simple limits are bounds on w, and every
 limit's magnitude is a bound, so one built NLP serves every request with the same
@@ -46,7 +48,12 @@ import casadi as ca
 import numpy as np
 
 from model.dynamics import NP, functions
-from planners.collocation import DEGREE, derivative_matrix, quadrature_weights
+from planners.collocation import (
+    DEGREE,
+    derivative_matrix,
+    interpolation_matrix,
+    quadrature_weights,
+)
 from planners.constraints import G_ROWS, NZ, corridor_offsets, limit_function
 
 NU = 2
@@ -249,6 +256,16 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
             g_path.append(ca.vertcat(*[lv[r] for r in rows]))
         if "corridor" in layout.families:
             g_path.append(corridor_offsets(Z[:, i], wp[:, k], wp[:, k + 1]))
+    # the same rows at every interval's midpoint (tau = 1/2 of the state polynomial)
+    mid = interpolation_matrix(np.array([0.5]))[0]
+    for j in range(N):
+        k = int(seg_of_int[j])
+        zm = sum(mid[r] * Z[:, DEGREE * j + r] for r in range(DEGREE + 1))
+        if rows:
+            lv = limits(zm, p)
+            g_path.append(ca.vertcat(*[lv[r] for r in rows]))
+        if "corridor" in layout.families:
+            g_path.append(corridor_offsets(zm, wp[:, k], wp[:, k + 1]))
     # mesh-ratio rows: N_k h_j - H_MIN tau_k >= 0 and N_k h_j - H_MAX tau_k <= 0
     g_mesh = []
     mesh_pen: ca.SX = ca.SX(0)
