@@ -1,5 +1,8 @@
 """Compiled (numba ``njit(cache=True)``) kernels of the switching-level SRM drive simulation.
 
+The kernels release the GIL (``nogil=True``) and touch only the arrays passed to them, so
+several motors or requests can run in parallel threads.
+
 One motor, m phases, each fed by an asymmetric half-bridge whose phase voltage is
 U_k = s_k V_dc with s_k in {+1, 0, -1} (both switches on / one on, freewheeling / both off,
 diodes conducting). Diodes block a negative current, so i_k >= 0 and when the flux reaches
@@ -145,7 +148,7 @@ def freewheel_slope(
     return -R * i * inv_l - w * (qa + (qb - qa) * wx), inv_l
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def locked_rotor_kernel(
     flux: np.ndarray,
     th_scale: float,
@@ -227,7 +230,7 @@ def torque_lookup(flux: np.ndarray, x: float, y: float, n_th: int, n_psi: int) -
     return float(ia + (ib - ia) * wx)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract", "nsz", "arcp"})
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract", "nsz", "arcp"})
 def motor_kernel(
     t0: float,
     h: float,

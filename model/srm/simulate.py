@@ -27,6 +27,7 @@ speed) or the reference was clamped at the current limit.
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -418,6 +419,7 @@ def simulate_drives(
     control_period: float = DEFAULT_CONTROL_PERIOD,
     include_voltages: bool = False,
     initial_rotor_angle: float | tuple[float, float] = 0.0,
+    parallel: bool = False,
 ) -> DriveResult:
     """Simulate both wheel drives at the switching level along a trajectory.
 
@@ -434,6 +436,8 @@ def simulate_drives(
         include_voltages: also return the mean phase voltage per bucket.
         initial_rotor_angle: rotor angle at t_0 [rad], one value or (left, right); 0 puts
             phase A at its unaligned position.
+        parallel: simulate the two motors in two threads (the kernel releases the GIL);
+            the default runs them one after the other on one core.
 
     Returns:
         :class:`DriveResult`.
@@ -448,25 +452,30 @@ def simulate_drives(
         _samples("motor_speed_right", motor_speed_right, n),
     ]
     theta0 = _pair("initial_rotor_angle", initial_rotor_angle)
-    runs = []
-    for side in range(2):
-        t_star = tq[side] + motor.friction * ws[side]
-        runs.append(
-            run_motor(
-                motor,
-                float(ts[0]),
-                float(ts[-1] - ts[0]),
-                ts,
-                t_star,
-                ws[side],
-                initial_rotor_angle=theta0[side],
-                step=step,
-                output_period=output_period,
-                control_period=control_period,
-                include_voltages=include_voltages,
-            )
+    _counts(float(ts[-1] - ts[0]), step, output_period, control_period)  # check before running
+    drive_tables(motor)  # build once, outside the threads
+
+    def one(side: int) -> MotorRun:
+        return run_motor(
+            motor,
+            float(ts[0]),
+            float(ts[-1] - ts[0]),
+            ts,
+            tq[side] + motor.friction * ws[side],
+            ws[side],
+            initial_rotor_angle=theta0[side],
+            step=step,
+            output_period=output_period,
+            control_period=control_period,
+            include_voltages=include_voltages,
         )
-    return _stack(robot, motor, runs[0], runs[1], theta0)
+
+    if parallel:
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            left, right = pool.map(one, (0, 1))
+    else:
+        left, right = one(0), one(1)
+    return _stack(robot, motor, left, right, theta0)
 
 
 def _stack(
