@@ -22,6 +22,7 @@ from model.dynamics import FloatArray, wheel_speeds
 from model.srm import envelope_torque
 from planners.bounds import Bounds, initial_decision, nlp_bounds, nlp_parameters
 from planners.checks import (
+    DENSE_TOLERANCE,
     dense_check,
     limit_ratios,
     limit_values,
@@ -365,6 +366,10 @@ def plan(
     if out.run.status.ok and out.sol is not None:
         cache.mesh_hints[hint_key] = out.tr.layout.intervals
         msg = "optimal" if out.run.status is PlanStatus.optimal else "solved to acceptable level"
+        over = {k: v for k, v in out.dense.items() if v > 1 + DENSE_TOLERANCE}
+        if over:
+            worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))
+            msg += f"; between mesh points after refinement the plan still exceeds: {worst}"
         return _build_result(problem, out, msg)
     diagnosis = None
     if out.run.status in (PlanStatus.infeasible, PlanStatus.solver_failure) and diagnose:
