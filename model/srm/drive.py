@@ -40,8 +40,8 @@ updates an analogue comparator holds i_k in [i*_k - b, i*_k + b]:
           V_dc MIN_BAND_CROSSING_TIME / (2 L_inc) where the inductance is so low that the
           current would cross the band faster than that (a switching-frequency bound).
           Band and chopping mode are set at each control tick from the reference point.
-    guards (soft chopping): a freewheeling phase that leaves [i* - 2b, i* + 2b] is forced to
-               +1 / -1.
+    guards (soft chopping): a freewheeling phase that leaves [i* - 2b, min(i* + 2b, I_max)] is
+               forced to +1 / -1.
     i*_k = 0: s = -1 until psi_k = 0 (de-fluxing), then idle.
 
 A threshold crossing inside a step is located by linear interpolation of i between the
@@ -49,11 +49,18 @@ step's ends (fraction alpha) and the step is redone with the average voltage
 alpha s_old + (1 - alpha) s_new: the comparator switches at the crossing instant, not at the
 next step, which makes the switching times O(h^2) accurate.
 
-Accounting per step (trapezoidal in time): bus energy sum U_eff h (i_n + i_{n+1})/2, copper
-R h (i_n^2 + i_{n+1}^2)/2, mechanical work (T_n + T_{n+1})/2 dtheta, and per output bucket:
-min, max and mean of every phase current, mean phase voltage, mean / min / max torque, mean
-torque reference and speed, and the number of steps in which some active phase was outside
-[i* - 2b, i* + 2b] ("untracked") or had its reference at the current limit ("clamped").
+A current that reaches zero inside a step while the phase is still referenced (the lower
+threshold below zero) turns the phase back on at that instant, for the rest of the step.
+
+Accounting: bus energy sum_n U_eff h (i_n + i_{n+1})/2 and copper loss R sum_n h (i_n^2 +
+i_{n+1}^2)/2 per step; the electromagnetic torque sum_k T(theta_k, psi_k) sampled at each
+control tick (at the tick instant, i.e. the start of the step, so the sampling times do not
+depend on h), and from it the mechanical work (trapezoidal in the rotor angle between samples,
+closed to the final state) and the torque statistics. Per output bucket: min, max and mean of
+every phase current over all steps, its value at the bucket end, the mean phase voltage, mean /
+min / max torque, mean torque reference and speed, the fraction of ticks at which some
+referenced phase was outside [i* - 2b, i* + 2b] ("untracked") and the fraction of steps with a
+reference at the current limit ("clamped").
 """
 
 from __future__ import annotations

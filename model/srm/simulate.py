@@ -18,10 +18,11 @@ Output decimation (for transport): the run is cut into buckets of ``output_perio
 (the last one may be shorter). Per bucket and phase the result holds the **minimum and the
 maximum** of the phase current over every simulation step in the bucket (so no current peak
 is lost however coarse the buckets), the mean, and the instantaneous value at the bucket's
-end; per bucket and motor the mean, min and max electromagnetic torque, the mean torque
-reference and speed, and the fractions of steps in which the current left twice the
-hysteresis band ("untracked": the bus voltage cannot move the current fast enough at that
-speed) or the reference was clamped at the current limit.
+end; per bucket and motor the mean, min and max electromagnetic torque (sampled at the
+control ticks), the mean torque reference and speed, the fraction of control ticks at which a
+referenced phase current was outside twice the hysteresis band ("untracked": the bus voltage
+cannot move the current fast enough at that speed) and the fraction of steps in which a
+reference was clamped at the current limit.
 """
 
 from __future__ import annotations
@@ -66,7 +67,9 @@ class MotorRun:
     voltage_mean: (m, B) mean phase voltage [V], or None when not requested.
     torque_mean, torque_min, torque_max: (B,) electromagnetic torque [N m].
     torque_reference_mean: (B,) the drive's torque reference T* [N m]; speed_mean (B,) [rad/s].
-    untracked_fraction, clamped_fraction: (B,) fractions of the bucket's steps (see module doc).
+    untracked_fraction: (B,) fraction of the bucket's control ticks with a referenced phase
+    outside twice the band; clamped_fraction: (B,) fraction of its steps with a reference at the
+    current limit (see the module docstring).
     peak_current, rms_current: (m,) over the whole run [A].
     copper_energy, bus_energy, mechanical_work, field_energy_end, energy_residual: [J]
     (bus = copper + field_end + mechanical + residual; the phases start de-energised).
