@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed-from-lock
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: venv test lint typecheck pytest lock bench clean
+.PHONY: venv test lint typecheck pytest lock bench clean serve openapi image-test bench-http
 
 venv: $(STAMP)
 
@@ -38,6 +38,22 @@ test: lint typecheck pytest
 lock:
 	uv pip compile pyproject.toml --python-version 3.11 -o requirements.lock
 	uv pip compile pyproject.toml --extra dev --python-version 3.11 -o requirements-dev.lock
+
+# The HTTP service on http://$(HOST):$(PORT) (interactive docs at /docs): one uvicorn process
+# with the solver worker pool inside; settings from SRM_* variables (see app/core/config.py).
+serve: $(STAMP)
+	HOST=$(HOST) PORT=$(PORT) $(PY) -m app
+
+# Regenerate the committed OpenAPI document from the app (tests fail when it is stale).
+openapi: $(STAMP)
+	$(PY) -m app.api.openapi openapi/openapi.json
+
+# Build the Docker image without a Docker daemon (buildah, chroot isolation) and check it.
+image-test:
+	bash deploy/test-image.sh
+
+bench-http: $(STAMP)
+	$(PY) bench/http_bench.py
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py

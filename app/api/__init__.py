@@ -1,0 +1,1 @@
+"""The HTTP layer: thin routers, dependencies, problem responses and the OpenAPI document."""

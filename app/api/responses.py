@@ -1,0 +1,35 @@
+"""The error responses each operation declares in the OpenAPI document."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app.schemas.common import Problem
+
+_DESCRIPTIONS: dict[int, str] = {
+    413: "too_large: body over the limit, too many waypoints or samples",
+    422: "validation_error (with the offending fields), infeasible (with the planner's "
+    "diagnosis and solver status), solver_time_limit or solver_failure",
+    500: "internal: the request failed inside the service (no stack trace)",
+    503: "overloaded: every worker is busy and the queue is full; retry after Retry-After",
+}
+
+
+def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """``responses=`` entries for ``statuses`` with the problem schema."""
+    out: dict[int | str, dict[str, Any]] = {}
+    for status in statuses:
+        entry: dict[str, Any] = {"model": Problem, "description": _DESCRIPTIONS[status]}
+        if status == 503:
+            entry["headers"] = {
+                "Retry-After": {
+                    "description": "seconds to wait before retrying",
+                    "schema": {"type": "integer", "minimum": 0},
+                }
+            }
+        out[status] = entry
+    return out
+
+
+#: the errors every POST that runs in the worker pool can answer
+WORKER_ERRORS = problem_responses(413, 422, 500, 503)

@@ -1,0 +1,1 @@
+"""One router per resource; each handler validates, delegates to :mod:`app.services`."""

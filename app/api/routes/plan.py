@@ -1,0 +1,44 @@
+"""``POST /v1/plan`` and its alias ``POST /plan`` (same handler, same schema)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from starlette.responses import Response
+
+from app.api.deps import RuntimeDep
+from app.api.responses import WORKER_ERRORS
+from app.schemas.plan import PlanRequest, PlanResponse
+from app.services.dispatch import run_task
+from app.services.planning import build_plan_task
+
+router = APIRouter(tags=["plan"])
+
+_DOC = dict(
+    response_model=None,
+    responses={200: {"model": PlanResponse, "description": "the plan"}, **WORKER_ERRORS},
+    summary="Plan an optimal trajectory through waypoints",
+    description=(
+        "Minimum-time (or minimum-energy for a given duration) trajectory through the "
+        "waypoints that respects every motor and platform limit at every instant, with the "
+        "motor torque references (inverse dynamics) and the simulated SRM phase currents."
+    ),
+)
+
+
+async def _plan(body: PlanRequest, rt: RuntimeDep) -> Response:
+    task = build_plan_task(body)
+    return await run_task(
+        rt.pool, rt.settings, "plan", task, rt.settings.capped_time_limit(body.time_limit)
+    )
+
+
+@router.post("/v1/plan", operation_id="plan", **_DOC)  # type: ignore[arg-type]
+async def plan_v1(body: PlanRequest, rt: RuntimeDep) -> Response:
+    """Plan (versioned path)."""
+    return await _plan(body, rt)
+
+
+@router.post("/plan", operation_id="plan_unversioned", **_DOC)  # type: ignore[arg-type]
+async def plan_unversioned(body: PlanRequest, rt: RuntimeDep) -> Response:
+    """Plan (the same handler at the unversioned path)."""
+    return await _plan(body, rt)

@@ -1,0 +1,28 @@
+"""``POST /v1/simulate``: the direct problem."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from starlette.responses import Response
+
+from app.api.deps import RuntimeDep
+from app.api.responses import WORKER_ERRORS
+from app.schemas.simulate import SimulateRequest, SimulateResponse
+from app.services.direct import build_simulate_task
+from app.services.dispatch import run_task
+
+router = APIRouter(tags=["model"])
+
+
+@router.post(
+    "/v1/simulate",
+    operation_id="simulate",
+    response_model=None,
+    responses={200: {"model": SimulateResponse, "description": "the trajectory"}, **WORKER_ERRORS},
+    summary="Direct problem: trajectory from motor torque samples",
+)
+async def simulate(body: SimulateRequest, rt: RuntimeDep) -> Response:
+    """Integrate the robot's dynamics from an initial state under linearly interpolated motor
+    torque samples; optionally simulate the SRM phase currents along it."""
+    task = build_simulate_task(body, rt.settings.max_samples)
+    return await run_task(rt.pool, rt.settings, "simulate", task, rt.settings.solver_time_limit)

@@ -1,0 +1,1 @@
+"""Settings, logging, errors, metrics and middleware of the service."""

@@ -1,0 +1,120 @@
+"""Service settings from environment variables (pydantic-settings).
+
+Every setting is read from ``SRM_<NAME>`` (case-insensitive); ``HOST`` and ``PORT`` are also
+read without the prefix. Times in seconds, sizes in bytes or counts.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from typing import Literal, Self
+
+from pydantic import AliasChoices, Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def _default_workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+class Settings(BaseSettings):
+    """Configuration of one service process (one uvicorn process with its worker pool)."""
+
+    model_config = SettingsConfigDict(env_prefix="SRM_", case_sensitive=False, extra="ignore")
+
+    host: str = Field(
+        default="127.0.0.1",
+        validation_alias=AliasChoices("SRM_HOST", "HOST"),
+        description="address to bind",
+    )
+    port: int = Field(
+        default=8000,
+        ge=1,
+        le=65535,
+        validation_alias=AliasChoices("SRM_PORT", "PORT"),
+        description="TCP port to bind",
+    )
+    workers: int = Field(
+        default_factory=_default_workers,
+        ge=1,
+        le=256,
+        description="solver worker processes (default: the number of cores)",
+    )
+    queue_size: int = Field(
+        default=4,
+        ge=0,
+        le=10_000,
+        description="requests allowed to wait for a worker; beyond it the answer is 503",
+    )
+    solver_time_limit: float = Field(
+        default=30.0, gt=0.0, le=3600.0, description="default solver wall-time limit [s]"
+    )
+    solver_time_limit_max: float = Field(
+        default=120.0,
+        gt=0.0,
+        le=3600.0,
+        description="server-side cap on a request's solver time limit [s]",
+    )
+    task_grace: float = Field(
+        default=30.0,
+        gt=0.0,
+        le=3600.0,
+        description="extra wall time past the limits before a silent worker is killed [s]",
+    )
+    max_body_bytes: int = Field(
+        default=4 * 1024 * 1024, ge=1024, le=1 << 30, description="request body limit [bytes]"
+    )
+    max_samples: int = Field(
+        default=200_000,
+        ge=10,
+        le=10_000_000,
+        description="largest number of samples in a request array or a returned trajectory",
+    )
+    currents_max_duration: float = Field(
+        default=300.0,
+        ge=0.0,
+        le=36_000.0,
+        description="longest trajectory whose phase currents are simulated [s]",
+    )
+    currents_max_buckets: int = Field(
+        default=20_000,
+        ge=10,
+        le=2_000_000,
+        description="cap on the number of current output buckets per phase",
+    )
+    retry_after: int = Field(
+        default=1, ge=0, le=3600, description="Retry-After of a 503 overloaded answer [s]"
+    )
+    startup_timeout: float = Field(
+        default=600.0, gt=0.0, description="time a worker may take to start and warm up [s]"
+    )
+    warmup: bool = Field(
+        default=True, description="each worker solves a tiny plan before it takes requests"
+    )
+    log_level: Literal["debug", "info", "warning", "error", "critical"] = Field(
+        default="info", description="log level of the service and its workers"
+    )
+    access_log: bool = Field(default=True, description="one JSON log line per request")
+    enable_test_tasks: bool = Field(
+        default=False,
+        description="mount /_test routes (crash and sleep tasks) for the fault tests; never "
+        "enable in production",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        if self.solver_time_limit > self.solver_time_limit_max:
+            raise ValueError("solver_time_limit must not exceed solver_time_limit_max")
+        return self
+
+    def capped_time_limit(self, requested: float | None) -> float:
+        """The solver time limit [s] for a request: its own, else the default, at most the cap."""
+        limit = self.solver_time_limit if requested is None else requested
+        return min(limit, self.solver_time_limit_max)
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """The process-wide settings, read once from the environment."""
+    return Settings()

@@ -1,0 +1,1 @@
+"""The service logic behind the routes; the ``run_*`` functions run in worker processes."""

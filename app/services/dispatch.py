@@ -1,0 +1,110 @@
+"""Running a task in the worker pool from a request handler (service process).
+
+Turns the pool's outcome into the HTTP answer: the worker's JSON bytes with a
+``Server-Timing`` header, or a :class:`~app.core.errors.ProblemError` (503 ``overloaded``
+with ``Retry-After``, 500 ``internal`` when the worker died, ``solver_time_limit`` when it
+had to be killed past its hard timeout, or the worker's own problem).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from starlette.responses import Response
+
+from app.core.config import Settings
+from app.core.errors import ProblemError
+from app.core.logging import request_id_var
+from app.schemas.common import ProblemCode
+from app.workers.pool import (
+    OverloadedError,
+    PoolClosedError,
+    WorkerCrashedError,
+    WorkerPool,
+    WorkerTimeoutError,
+)
+from app.workers.protocol import Outcome, Task
+
+_TIMING_KEYS = (
+    ("queue", "queue_seconds"),
+    ("worker", "worker_seconds"),
+    ("plan", "plan_seconds"),
+    ("solver", "solve_seconds"),
+    ("currents", "currents_seconds"),
+    ("encode", "encode_seconds"),
+)
+
+
+def server_timing(stats: dict[str, Any]) -> str:
+    """A ``Server-Timing`` header value [ms] from a task's statistics [s]."""
+    parts = []
+    for name, key in _TIMING_KEYS:
+        value = stats.get(key)
+        if isinstance(value, int | float):
+            parts.append(f"{name};dur={1e3 * float(value):.3f}")
+    return ", ".join(parts)
+
+
+def hard_timeout(settings: Settings, time_limit: float) -> float:
+    """Wall time after which a silent worker is killed [s]: the solver's limit, the drive
+    simulation's allowance (0.5 s per simulated second at most) and a grace."""
+    return time_limit + 0.5 * settings.currents_max_duration + settings.task_grace
+
+
+def _problem_of(outcome: Outcome) -> ProblemError:
+    p = dict(outcome.problem or {})
+    code = ProblemCode(p.pop("code", ProblemCode.internal.value))
+    status = int(p.pop("status", 500))
+    detail = str(p.pop("detail", ""))
+    p.pop("type", None)
+    p.pop("title", None)
+    return ProblemError(code, status, detail, outcome.headers, **p)
+
+
+async def run_task(
+    pool: WorkerPool, settings: Settings, kind: str, payload: Any, time_limit: float
+) -> Response:
+    """Run ``kind(payload)`` in the pool: the JSON response or a raised problem."""
+    task = Task(kind, payload, time_limit=time_limit, request_id=request_id_var.get())
+    try:
+        outcome = await pool.submit(task, hard_timeout(settings, time_limit))
+    except OverloadedError:
+        retry = str(settings.retry_after)
+        raise ProblemError(
+            ProblemCode.overloaded,
+            503,
+            f"all {pool.size} workers are busy and the queue of {pool.queue_size} is full; "
+            f"retry after {retry} s",
+            headers={"Retry-After": retry},
+            retry_after=settings.retry_after,
+        ) from None
+    except PoolClosedError:
+        retry = str(settings.retry_after)
+        raise ProblemError(
+            ProblemCode.overloaded,
+            503,
+            "the service is shutting down",
+            headers={"Retry-After": retry},
+            retry_after=settings.retry_after,
+        ) from None
+    except WorkerCrashedError:
+        raise ProblemError(
+            ProblemCode.internal,
+            500,
+            "the worker process running this request stopped unexpectedly; it has been replaced",
+        ) from None
+    except WorkerTimeoutError:
+        raise ProblemError(
+            ProblemCode.solver_time_limit,
+            422,
+            f"the request ran far past its time limit of {time_limit:.4g} s and was stopped",
+            time_limit=time_limit,
+        ) from None
+    if not outcome.ok:
+        raise _problem_of(outcome)
+    assert outcome.body is not None
+    return Response(
+        content=outcome.body,
+        media_type="application/json",
+        headers={"Server-Timing": server_timing(outcome.stats)},
+    )

@@ -1,0 +1,187 @@
+"""``POST /v1/plan``: request -> :class:`planners.PlanProblem` (service process) and the plan
+with its torque references and phase currents (worker process)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import ValidationError
+
+from app.core.errors import ProblemError, too_large
+from app.schemas.common import ProblemCode
+from app.schemas.plan import CurrentsOptions, PlanRequest
+from app.services import currents as srm
+from app.services.columns import col, scalar
+from app.services.validation import validation_problem
+from app.workers.protocol import WorkerConfig
+from planners import PlanProblem, PlanResult, PlanStatus, plan
+
+
+@dataclass(frozen=True)
+class PlanTask:
+    """What a worker needs for one plan (picklable)."""
+
+    problem: PlanProblem
+    currents: CurrentsOptions | None
+
+
+def build_plan_task(request: PlanRequest) -> PlanTask:
+    """The planner's problem of a request (raises a 422 problem for cross-field errors)."""
+    body = request.model_dump(exclude={"currents", "time_limit"}, exclude_none=True)
+    try:
+        problem = PlanProblem.from_request(body)
+    except ValidationError as exc:
+        raise validation_problem(exc.errors(), prefix=()) from None
+    currents: CurrentsOptions | None
+    if request.currents is True:
+        currents = CurrentsOptions()
+    elif request.currents is False:
+        currents = None
+    else:
+        currents = request.currents
+    return PlanTask(problem=problem, currents=currents)
+
+
+def _failure(result: PlanResult, time_limit: float) -> ProblemError:
+    """The problem answer of a plan without a trajectory."""
+    solver = _solver(result, time_limit)
+    common: dict[str, Any] = {
+        "solver_status": result.status.value,
+        "solver_return_status": result.solver.return_status,
+    }
+    if result.status is PlanStatus.infeasible:
+        diag = result.diagnosis
+        err = ProblemError(
+            ProblemCode.infeasible,
+            422,
+            diag.message if diag else result.message,
+            diagnosis=(
+                {
+                    "message": diag.message,
+                    "culprits": list(diag.culprits),
+                    "suggestions": dict(diag.suggestions),
+                }
+                if diag
+                else None
+            ),
+            **common,
+        )
+    elif result.status is PlanStatus.time_limit:
+        err = ProblemError(
+            ProblemCode.solver_time_limit,
+            422,
+            f"the solver did not finish within the time limit of {time_limit:.4g} s; "
+            "ask for a longer time_limit (up to the server's cap) or simplify the request",
+            time_limit=time_limit,
+            **common,
+        )
+    else:
+        err = ProblemError(
+            ProblemCode.solver_failure,
+            422,
+            f"the solver stopped without a solution ({result.solver.return_status})",
+            **common,
+        )
+    err.stats = {"solver_status": result.status.value, "solve_seconds": solver["solve_seconds"]}
+    return err
+
+
+def _solver(result: PlanResult, time_limit: float) -> dict[str, Any]:
+    s = result.solver
+    return {
+        "name": s.name,
+        "return_status": s.return_status,
+        "iterations": int(s.iterations),
+        "build_seconds": float(s.build_seconds),
+        "solve_seconds": float(s.solve_seconds),
+        "cached": bool(s.cached),
+        "solves": int(s.solves),
+        "refinements": int(s.refinements),
+        "time_limit": float(time_limit),
+    }
+
+
+def run_plan(
+    task: PlanTask, time_limit: float, config: WorkerConfig
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Solve (in a worker): the response body and statistics, or raise a problem."""
+    t0 = time.perf_counter()
+    result = plan(task.problem, time_limit=time_limit)
+    plan_seconds = time.perf_counter() - t0
+    if not result.status.ok:
+        raise _failure(result, time_limit)
+    traj, torques, ver = result.trajectory, result.torques, result.verification
+    assert traj is not None and torques is not None and ver is not None
+    assert result.duration is not None and result.waypoint_times is not None
+    if traj.t.size > config.max_samples:
+        raise too_large(
+            f"the plan has {traj.t.size} samples, more than the limit of {config.max_samples}; "
+            "ask for a longer sample_period",
+            config.max_samples,
+            "sample_period",
+        )
+    warnings: list[str] = []
+    currents: dict[str, Any] | None = None
+    t1 = time.perf_counter()
+    if task.currents is not None:
+        currents, warnings = srm.simulate_currents(
+            task.problem.robot,
+            traj.t,
+            torques.left,
+            torques.right,
+            traj.motor_speed_left,
+            traj.motor_speed_right,
+            task.currents,
+            max_duration=config.currents_max_duration,
+            max_buckets=config.currents_max_buckets,
+        )
+    currents_seconds = time.perf_counter() - t1
+    body: dict[str, Any] = {
+        "status": result.status.value,
+        "message": result.message,
+        "duration": scalar(result.duration),
+        "waypoint_times": col(result.waypoint_times),
+        "objective_value": (
+            None if result.objective_value is None else scalar(result.objective_value)
+        ),
+        "trajectory": {
+            name: col(getattr(traj, name))
+            for name in (
+                "t",
+                "x",
+                "y",
+                "heading",
+                "v",
+                "omega",
+                "acceleration",
+                "angular_acceleration",
+                "wheel_speed_left",
+                "wheel_speed_right",
+                "motor_speed_left",
+                "motor_speed_right",
+            )
+        },
+        "torques": {"t": col(torques.t), "left": col(torques.left), "right": col(torques.right)},
+        "currents": currents,
+        "verification": {
+            "limit_ratios": {k: scalar(v) for k, v in ver.limit_ratios.items()},
+            "dense_limit_ratios": {k: scalar(v) for k, v in ver.dense_limit_ratios.items()},
+            "resim_final_error": scalar(ver.resim_final_error),
+            "resim_max_waypoint_error": scalar(ver.resim_max_waypoint_error),
+            "max_heading_error": scalar(ver.max_heading_error),
+            "max_stop_speed": scalar(ver.max_stop_speed),
+        },
+        "solver": _solver(result, time_limit),
+        "mesh": [int(n) for n in result.mesh],
+        "timing": {"plan_seconds": plan_seconds, "currents_seconds": currents_seconds},
+        "warnings": warnings,
+    }
+    stats = {
+        "solver_status": result.status.value,
+        "solve_seconds": float(result.solver.solve_seconds),
+        "plan_seconds": plan_seconds,
+        "currents_seconds": currents_seconds,
+    }
+    return body, stats

@@ -1,0 +1,115 @@
+"""Robot profiles for requests (defaults + override) and for ``GET /v1/robot``."""
+
+from __future__ import annotations
+
+import json
+import re
+from functools import cache
+from importlib import resources
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from app.core.errors import ProblemError
+from app.schemas.robot import RobotOverride
+from app.services import currents as srm
+from app.services.validation import validation_problem
+from model.params import RobotParams, default_robot
+
+
+def robot_for(override: RobotOverride | None, field: str = "robot") -> RobotParams:
+    """The default robot with a request's override applied (a 422 problem if invalid)."""
+    if override is None:
+        return default_robot()
+    try:
+        return default_robot().with_overrides(**override.model_dump(exclude_none=True))
+    except ValidationError as exc:
+        raise validation_problem(exc.errors(), prefix=("body", field)) from None
+
+
+def unit_of(description: str) -> str:
+    """The SI unit written as ``[unit]`` in a field description ('' when none)."""
+    found = re.findall(r"\[([^\[\]]+)\]", description)
+    return found[-1] if found else ""
+
+
+def _flatten(model: BaseModel, prefix: str = "") -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    fields = type(model).model_fields
+    for name, info in fields.items():
+        value = getattr(model, name)
+        key = f"{prefix}{name}"
+        description = info.description or name
+        if isinstance(value, BaseModel):
+            out.update(_flatten(value, f"{key}."))
+        elif isinstance(value, tuple | list):
+            out[key] = {
+                "value": [float(v) for v in value],
+                "unit": unit_of(description),
+                "description": description,
+            }
+        else:
+            numeric = isinstance(value, int | float) and not isinstance(value, bool)
+            out[key] = {
+                "value": value,
+                "unit": unit_of(description) if numeric else "",
+                "description": description,
+            }
+    return out
+
+
+def _file(name: str) -> dict[str, Any]:
+    try:
+        text = resources.files("model").joinpath(f"data/{name}").read_text("utf-8")
+    except OSError:
+        return {}
+    data: dict[str, Any] = json.loads(text)
+    return data
+
+
+def _strings(d: Any) -> dict[str, str]:
+    if not isinstance(d, dict):
+        return {}
+    return {str(k): str(v) for k, v in d.items()}
+
+
+_DERIVED = {
+    "J_y": ("kg m^2", "reduced spin inertia of one wheel with its rotor, J_ky + n^2 J_ry (6)"),
+    "m": ("kg", "lumped translational mass m1 + 2 m_k + 2 J_y / r^2 (8)"),
+    "J": ("kg m^2", "lumped yaw inertia J1 + 2 J_kz + (m - m1) l^2 + m1 a^2 (8)"),
+    "total_mass": ("kg", "physical mass m1 + 2 m_k"),
+}
+
+
+@cache
+def robot_info() -> dict[str, Any]:
+    """The body of ``GET /v1/robot``: default robot and motor with units and descriptions."""
+    robot = default_robot()
+    data = _file("default_robot.json")
+    info: dict[str, Any] = {
+        "robot": {
+            "name": str(data.get("name", "default")),
+            "description": str(data.get("description", "")),
+            "parameters": _flatten(robot),
+            "derived": {
+                k: {"value": float(getattr(robot, k)), "unit": u, "description": d}
+                for k, (u, d) in _DERIVED.items()
+            },
+            "provenance": _strings(data.get("provenance")),
+        },
+        "motor": None,
+    }
+    motor = srm.default_motor()
+    if isinstance(motor, BaseModel):
+        mdata = srm.motor_profile_data()
+        info["motor"] = {
+            "name": str(mdata.get("name", "default")),
+            "description": str(mdata.get("description", "")),
+            "parameters": _flatten(motor),
+            "derived": {},
+            "provenance": _strings(mdata.get("provenance")),
+        }
+    return info
+
+
+__all__ = ["ProblemError", "robot_for", "robot_info", "unit_of"]

@@ -1,0 +1,1 @@
+"""The pool of solver worker processes and the tasks they run."""

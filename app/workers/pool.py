@@ -1,0 +1,385 @@
+"""A fixed pool of worker processes with bounded admission, driven from the event loop.
+
+Why not ``concurrent.futures.ProcessPoolExecutor``: one worker that dies (a segfault in
+native code, the OOM killer) breaks that executor for good (``BrokenProcessPool``); here a
+dead worker is replaced and only the request it held fails.
+
+How it works:
+
+- At start-up ``size`` processes are started with the ``spawn`` method (no inherited locks
+  or threads; CasADi solvers are built inside each worker and never pickled). Each one warms
+  up with a tiny plan and reports ready; the pool is *ready* once one of them has.
+- Each worker has a *slot* in the service process: a coroutine that takes jobs from one
+  shared FIFO queue and a one-thread executor that does the blocking pipe I/O (send the task,
+  wait for the outcome), so the event loop never blocks on a worker.
+- Admission: at most ``size + queue_size`` jobs are admitted (running or queued); one more is
+  refused at once with :class:`OverloadedError` (the API answers 503 with ``Retry-After``).
+- Each job has a hard timeout (the solver's own time limit plus a grace). A worker that dies
+  while it holds a job fails that job with :class:`WorkerCrashedError`; one that exceeds the hard
+  timeout is killed and fails it with :class:`WorkerTimeoutError`. Either way a fresh worker is
+  started in its slot (with a back-off if workers keep dying during start-up).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import multiprocessing as mp
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
+from typing import Any
+
+from app.workers.protocol import Outcome, Task, WorkerConfig
+from app.workers.worker import worker_main
+
+log = logging.getLogger("app.pool")
+
+START_METHOD = "spawn"
+MAX_BACKOFF = 30.0  # s: longest pause between restarts of a slot whose workers keep dying
+
+
+class PoolError(Exception):
+    """Base of the pool's errors."""
+
+
+class OverloadedError(PoolError):
+    """Every worker is busy and the queue is full."""
+
+
+class WorkerCrashedError(PoolError):
+    """The worker running the job died (its exit code is in the message)."""
+
+
+class WorkerTimeoutError(PoolError):
+    """The worker did not answer within the job's hard timeout and was killed."""
+
+
+class PoolClosedError(PoolError):
+    """The pool is shutting down."""
+
+
+@dataclass
+class _Job:
+    task: Task
+    hard_timeout: float
+    future: asyncio.Future[Outcome]
+    enqueued: float = field(default_factory=time.perf_counter)
+    started: float = 0.0
+
+
+@dataclass
+class _Slot:
+    index: int
+    executor: ThreadPoolExecutor
+    process: BaseProcess | None = None
+    conn: Connection | None = None
+    ready: bool = False
+    busy: bool = False
+    warm: bool = False
+    starts: int = 0
+    info: dict[str, Any] = field(default_factory=dict)
+    job: _Job | None = None
+
+
+@dataclass
+class PoolStats:
+    """Counters since start (read by the metrics)."""
+
+    restarts: int = 0
+    crashes: int = 0
+    timeouts: int = 0
+    rejected: int = 0
+    completed: int = 0
+
+
+class WorkerPool:
+    """``size`` worker processes behind a queue of at most ``queue_size`` waiting jobs.
+
+    Args:
+        size: number of worker processes.
+        queue_size: jobs allowed to wait for a worker.
+        config: passed to each worker.
+        startup_timeout: time a worker may take to start and warm up [s].
+        on_job_done: called in the event loop with each job's (task, outcome or None,
+            queue wait [s]).
+    """
+
+    def __init__(
+        self,
+        size: int,
+        queue_size: int,
+        config: WorkerConfig,
+        *,
+        startup_timeout: float = 600.0,
+        on_job_done: Callable[[Task, Outcome | None, float], None] | None = None,
+    ) -> None:
+        if size < 1:
+            raise ValueError("a pool needs at least one worker")
+        self.size = size
+        self.queue_size = queue_size
+        self.config = config
+        self.startup_timeout = startup_timeout
+        self.stats = PoolStats()
+        self._on_job_done = on_job_done
+        self._ctx = mp.get_context("spawn")
+        self._queue: asyncio.Queue[_Job] = asyncio.Queue()
+        self._slots = [
+            _Slot(i, ThreadPoolExecutor(1, thread_name_prefix=f"pool-io-{i}")) for i in range(size)
+        ]
+        self._runners: list[asyncio.Task[None]] = []
+        self._inflight = 0
+        self._closed = False
+        self._ready = asyncio.Event()
+
+    # ---- state ------------------------------------------------------------------------
+    @property
+    def capacity(self) -> int:
+        """Jobs admitted at most (running + queued)."""
+        return self.size + self.queue_size
+
+    @property
+    def inflight(self) -> int:
+        """Jobs admitted and not finished."""
+        return self._inflight
+
+    @property
+    def busy(self) -> int:
+        """Workers running a job."""
+        return sum(1 for s in self._slots if s.busy)
+
+    @property
+    def queued(self) -> int:
+        """Jobs waiting for a worker."""
+        return self._queue.qsize()
+
+    @property
+    def workers_ready(self) -> int:
+        """Workers started, warmed up and serving."""
+        return sum(1 for s in self._slots if s.ready)
+
+    @property
+    def ready(self) -> bool:
+        """A tiny plan has solved in the pool, a worker serves and the pool is open."""
+        return self._ready.is_set() and not self._closed and self.workers_ready > 0
+
+    def pids(self) -> list[int]:
+        """Process ids of the live workers."""
+        return [
+            int(s.process.pid)
+            for s in self._slots
+            if s.process is not None and s.process.pid is not None and s.process.is_alive()
+        ]
+
+    async def wait_ready(self, timeout: float | None = None) -> bool:
+        """Wait until the pool is ready; False on timeout."""
+        try:
+            await asyncio.wait_for(self._ready.wait(), timeout)
+        except TimeoutError:
+            return False
+        return True
+
+    # ---- life cycle -------------------------------------------------------------------
+    async def start(self) -> None:
+        """Start the slots; workers start and warm up in the background."""
+        self._runners = [
+            asyncio.create_task(self._run_slot(slot), name=f"pool-slot-{slot.index}")
+            for slot in self._slots
+        ]
+
+    async def close(self, timeout: float = 5.0) -> None:
+        """Stop accepting jobs, fail the queued ones, stop the workers."""
+        self._closed = True
+        for runner in self._runners:
+            runner.cancel()
+        for runner in self._runners:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await runner
+        for slot in self._slots:
+            if slot.job is not None:
+                self._fail(slot.job, PoolClosedError("the service is shutting down"))
+        while not self._queue.empty():
+            job = self._queue.get_nowait()
+            if not job.future.done():
+                job.future.set_exception(PoolClosedError("the service is shutting down"))
+        await asyncio.gather(
+            *(asyncio.to_thread(self._stop_process, slot, timeout) for slot in self._slots)
+        )
+        for slot in self._slots:
+            slot.executor.shutdown(wait=False, cancel_futures=True)
+
+    # ---- jobs -------------------------------------------------------------------------
+    async def submit(self, task: Task, hard_timeout: float) -> Outcome:
+        """Run ``task`` in a worker; raises :class:`OverloadedError` at once when full."""
+        if self._closed:
+            raise PoolClosedError("the service is shutting down")
+        if self._inflight >= self.capacity:
+            self.stats.rejected += 1
+            raise OverloadedError(f"all {self.size} workers busy and {self.queue_size} queued")
+        loop = asyncio.get_running_loop()
+        job = _Job(task, hard_timeout, loop.create_future())
+        self._inflight += 1
+        try:
+            self._queue.put_nowait(job)
+            return await job.future
+        finally:
+            self._inflight -= 1
+            if not job.future.done():
+                job.future.cancel()
+
+    # ---- slots ------------------------------------------------------------------------
+    async def _run_slot(self, slot: _Slot) -> None:
+        backoff = 0.5
+        while not self._closed:
+            if slot.process is None or not slot.process.is_alive() or not slot.ready:
+                ok = await self._start_worker(slot)
+                if not ok:
+                    await asyncio.sleep(backoff)
+                    backoff = min(2 * backoff, MAX_BACKOFF)
+                    continue
+                backoff = 0.5
+            job = await self._queue.get()
+            if job.future.done():  # the caller went away while it waited
+                continue
+            while not self._closed and (slot.process is None or not slot.process.is_alive()):
+                # the worker died while idle: the job never ran, so give it a fresh one
+                if not await self._start_worker(slot):
+                    await asyncio.sleep(backoff)
+                    backoff = min(2 * backoff, MAX_BACKOFF)
+            await self._run_job(slot, job)
+
+    async def _start_worker(self, slot: _Slot) -> bool:
+        await asyncio.to_thread(self._stop_process, slot, 1.0)
+        slot.ready = False
+        parent, child = self._ctx.Pipe(duplex=True)
+        proc = self._ctx.Process(
+            target=worker_main,
+            args=(child, slot.index, self.config),
+            name=f"srm-worker-{slot.index}",
+            daemon=True,
+        )
+        loop = asyncio.get_running_loop()
+        await loop.run_in_executor(slot.executor, proc.start)
+        child.close()
+        slot.process, slot.conn = proc, parent
+        slot.starts += 1
+        if slot.starts > 1:
+            self.stats.restarts += 1
+        try:
+            msg = await asyncio.wait_for(
+                loop.run_in_executor(slot.executor, parent.recv), self.startup_timeout
+            )
+        except (TimeoutError, EOFError, OSError) as exc:
+            log.error(
+                "worker failed to start",
+                extra={"slot": slot.index, "error": type(exc).__name__, "exitcode": proc.exitcode},
+            )
+            await asyncio.to_thread(self._stop_process, slot, 1.0)
+            return False
+        if not (isinstance(msg, tuple) and msg and msg[0] == "ready"):
+            await asyncio.to_thread(self._stop_process, slot, 1.0)
+            return False
+        slot.info = dict(msg[1]) if len(msg) > 1 and isinstance(msg[1], dict) else {}
+        slot.ready = True
+        slot.warm = bool(slot.info.get("warmup_ok", False))
+        if slot.warm:
+            self._ready.set()
+        log.info("worker started", extra={"slot": slot.index, "pid": proc.pid, **slot.info})
+        return True
+
+    def _roundtrip(self, conn: Connection, task: Task) -> Outcome:
+        conn.send(task)
+        outcome = conn.recv()
+        if not isinstance(outcome, Outcome):
+            raise EOFError("unexpected message from the worker")
+        return outcome
+
+    async def _run_job(self, slot: _Slot, job: _Job) -> None:
+        assert slot.conn is not None and slot.process is not None
+        loop = asyncio.get_running_loop()
+        slot.busy = True
+        slot.job = job
+        job.started = time.perf_counter()
+        wait = job.started - job.enqueued
+        outcome: Outcome | None = None
+        try:
+            fut = loop.run_in_executor(slot.executor, self._roundtrip, slot.conn, job.task)
+            outcome = await asyncio.wait_for(fut, job.hard_timeout)
+        except asyncio.CancelledError:
+            self._fail(job, PoolClosedError("the service is shutting down"))
+            raise
+        except TimeoutError:
+            self.stats.timeouts += 1
+            log.error(
+                "worker exceeded the hard timeout; killed",
+                extra={
+                    "slot": slot.index,
+                    "pid": slot.process.pid,
+                    "kind": job.task.kind,
+                    "request_id": job.task.request_id,
+                    "timeout": job.hard_timeout,
+                },
+            )
+            await asyncio.to_thread(self._stop_process, slot, 0.0)
+            self._fail(job, WorkerTimeoutError(f"no answer within {job.hard_timeout:.4g} s"))
+        except (EOFError, OSError, BrokenPipeError):
+            await asyncio.to_thread(slot.process.join, 1.0)
+            code = slot.process.exitcode
+            self.stats.crashes += 1
+            log.error(
+                "worker died while running a task",
+                extra={
+                    "slot": slot.index,
+                    "pid": slot.process.pid,
+                    "exitcode": code,
+                    "kind": job.task.kind,
+                    "request_id": job.task.request_id,
+                },
+            )
+            slot.ready = False
+            self._fail(job, WorkerCrashedError(f"worker exited with code {code}"))
+        else:
+            self.stats.completed += 1
+            outcome.stats["queue_seconds"] = wait
+            if not job.future.done():
+                job.future.set_result(outcome)
+        finally:
+            slot.busy = False
+            slot.job = None
+            if self._on_job_done is not None:
+                try:
+                    self._on_job_done(job.task, outcome, wait)
+                except Exception:
+                    log.exception("job callback failed")
+
+    @staticmethod
+    def _fail(job: _Job, exc: PoolError) -> None:
+        if not job.future.done():
+            job.future.set_exception(exc)
+
+    def _stop_process(self, slot: _Slot, timeout: float) -> None:
+        """Stop the slot's worker: ask, then SIGTERM, then SIGKILL (blocking; in a thread)."""
+        proc, conn = slot.process, slot.conn
+        slot.ready = False
+        if proc is None:
+            return
+        if proc.is_alive() and timeout > 0 and conn is not None and not slot.busy:
+            with contextlib.suppress(OSError, ValueError):
+                conn.send(None)
+            proc.join(timeout)
+        if proc.is_alive():
+            proc.terminate()
+            proc.join(max(timeout, 1.0))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(5.0)
+        if conn is not None:
+            with contextlib.suppress(OSError):
+                conn.close()
+        with contextlib.suppress(ValueError):
+            proc.close()
+        slot.process, slot.conn = None, None

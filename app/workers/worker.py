@@ -1,0 +1,55 @@
+"""The main loop of one worker process (started with the ``spawn`` method).
+
+A worker owns its CasADi solvers (built on first use and cached by structure in the
+planner's process-wide cache; CasADi objects never cross a process boundary) and the SRM
+kernels it compiles. It warms up with a tiny plan, reports ``("ready", info)`` and then
+answers one :class:`~app.workers.protocol.Task` at a time until it receives ``None`` or its
+pipe closes.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from multiprocessing.connection import Connection
+
+from app.workers.protocol import WorkerConfig
+
+#: native thread pools limited to one thread per worker: the pool is the parallelism
+_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+def worker_main(conn: Connection, worker_id: int, config: WorkerConfig) -> None:
+    """Entry point of a worker process."""
+    for name in _THREAD_ENV:
+        os.environ.setdefault(name, "1")
+    # Ctrl-C in a terminal reaches the whole process group: the service process stops the
+    # workers itself, so they ignore SIGINT and keep SIGTERM's default.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    from app.core.logging import configure_logging
+
+    configure_logging(config.log_level)
+    import logging
+
+    from app.workers.tasks import run_task, warm_up
+
+    log = logging.getLogger("app.worker")
+    info = warm_up(config) if config.warmup else {"warmup_ok": True, "warmup_seconds": 0.0}
+    info["pid"] = os.getpid()
+    info["worker_id"] = worker_id
+    log.info("worker ready", extra=info)
+    conn.send(("ready", info))
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            break
+        if task is None:
+            break
+        outcome = run_task(task, config)
+        try:
+            conn.send(outcome)
+        except (BrokenPipeError, OSError):
+            break
+    conn.close()
