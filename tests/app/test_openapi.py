@@ -18,6 +18,7 @@ OPERATIONS = {
     ("post", "/v1/simulate"): "simulate",
     ("post", "/v1/inverse-dynamics"): "inverse_dynamics",
     ("get", "/v1/robot"): "get_robot",
+    ("get", "/v1/scenarios"): "list_scenarios",
     ("get", "/healthz"): "healthz",
     ("get", "/readyz"): "readyz",
     ("get", "/metrics"): "metrics",

@@ -64,7 +64,13 @@ export function buildRobotFields(info) {
       el(
         "span",
         { class: "field-host", "data-field": id },
-        el("input", { id, type: "number", step: "any", placeholder: fmt(p.value, 6), "data-robot": name }),
+        el("input", {
+          id,
+          type: "number",
+          step: "any",
+          placeholder: fmt(p.value, 6),
+          "data-robot": name,
+        }),
         el("span", { class: "unit" }, p.unit || ""),
       ),
     );

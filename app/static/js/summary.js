@@ -74,7 +74,10 @@ export function renderSummary(host, response, request, roundTrip, stale) {
       ),
       row("copper loss", `${fmt(pairSum(c.energy.copper), 4)} J`),
       row("mechanical", `${fmt(pairSum(c.energy.mechanical), 4)} J`),
-      row("torque error RMS", `L ${fmt(c.torque_error_rms.left, 3)} · R ${fmt(c.torque_error_rms.right, 3)} N m`),
+      row(
+        "torque error RMS",
+        `L ${fmt(c.torque_error_rms.left, 3)} · R ${fmt(c.torque_error_rms.right, 3)} N m`,
+      ),
     );
   } else {
     rows.push(row("energy", "— (no currents)", { id: "sum-energy" }));
@@ -84,9 +87,19 @@ export function renderSummary(host, response, request, roundTrip, stale) {
   }
 
   const verification = [
-    row("re-sim. goal error", `${fmt(v.resim_final_error, 3)} m`, { id: "sum-resim" }, "open-loop re-simulation of the torques"),
+    row(
+      "re-sim. goal error",
+      `${fmt(v.resim_final_error, 3)} m`,
+      { id: "sum-resim" },
+      "open-loop re-simulation of the torques",
+    ),
     row("re-sim. waypoint error", `${fmt(v.resim_max_waypoint_error, 3)} m`),
-    row("heading error", `${fmt(v.max_heading_error * DEG, 3)}°`, {}, "at waypoints with a heading"),
+    row(
+      "heading error",
+      `${fmt(v.max_heading_error * DEG, 3)}°`,
+      {},
+      "at waypoints with a heading",
+    ),
     row("stop speed", fmt(v.max_stop_speed, 3), {}, "max(|v|, |ω|) at stop waypoints"),
   ];
   const ratios = Object.keys(v.limit_ratios).map((name) => {
@@ -103,17 +116,33 @@ export function renderSummary(host, response, request, roundTrip, stale) {
 
   host.classList.toggle("stale", stale);
   const parts = [
-    el("h2", {}, "Summary", stale ? el("span", { class: "hint" }, " · edited since: press Plan") : null),
+    el(
+      "h2",
+      {},
+      "Summary",
+      stale ? el("span", { class: "hint" }, " · edited since: press Plan") : null,
+    ),
     el("dl", {}, rows),
     el("h3", {}, "Verification"),
     el("dl", { id: "sum-verification" }, verification),
     el("h3", {}, "Limit ratios"),
     el("dl", {}, ratios),
     untracked
-      ? el("p", { class: "hint" }, `${untracked} short interval(s) where a drive missed its torque reference at its limit.`)
+      ? el(
+          "p",
+          { class: "hint" },
+          `${untracked} short interval(s) where a drive missed its torque reference at its limit.`,
+        )
       : null,
     response.warnings.length
-      ? [el("h3", {}, "Warnings"), el("ul", {}, response.warnings.map((w) => el("li", {}, w)))]
+      ? [
+          el("h3", {}, "Warnings"),
+          el(
+            "ul",
+            {},
+            response.warnings.map((w) => el("li", {}, w)),
+          ),
+        ]
       : null,
   ];
   host.replaceChildren(...parts.flat().filter(Boolean));
