@@ -56,7 +56,13 @@ class LiveServer:
         return sum(_rss(p) for p in pids)
 
     def worker_pids(self) -> list[int]:
-        return _children(self.process.pid)
+        """The worker processes (children started by multiprocessing's spawn)."""
+        out = []
+        for pid in _children(self.process.pid):
+            with contextlib.suppress(OSError):
+                if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    out.append(pid)
+        return out
 
 
 def _children(pid: int) -> list[int]:

@@ -139,6 +139,14 @@ def table_points(page: Page) -> list[tuple[float, float]]:
     return out
 
 
+def windows(page: Page) -> list[str]:
+    """The time window ("min,max") each time plot shows."""
+    return [
+        str(page.get_attribute(f".plot[data-window] >> nth={i}", "data-window"))
+        for i in range(page.locator(".plot[data-window]").count())
+    ]
+
+
 def post_plan(server: LiveServer, body: dict[str, Any]) -> httpx.Response:
     return httpx.post(f"{server.url}/v1/plan", json=body, timeout=120)
 
@@ -189,7 +197,30 @@ def test_clicked_plan_matches_the_api(run: PageRun, server: LiveServer, tmp_path
     page.wait_for_selector(".plot .uplot", timeout=10_000)
     assert page.locator(".plot .uplot").count() == 6  # v, omega, torque, motor speed, 2x currents
     page.wait_for_timeout(300)
+    # the robot at the time under the cursor of a time plot shows on the plan view
+    over = page.locator(".plot .u-over").first.bounding_box()
+    assert over is not None
+    page.mouse.move(over["x"] + 0.45 * over["width"], over["y"] + 0.5 * over["height"])
+    page.wait_for_timeout(100)
     run.shot("2-plan")
+    full = windows(page)
+    assert len(set(full)) == 1
+    # drag-zoom on the first plot, wheel on the torque plot: every plot follows
+    page.mouse.down()
+    page.mouse.move(over["x"] + 0.7 * over["width"], over["y"] + 0.5 * over["height"], steps=5)
+    page.mouse.up()
+    zoomed = windows(page)
+    assert len(set(zoomed)) == 1 and zoomed[0] != full[0]
+    page.locator(".plot .u-over").nth(2).scroll_into_view_if_needed()
+    torque = page.locator(".plot .u-over").nth(2).bounding_box()
+    assert torque is not None
+    page.mouse.move(torque["x"] + 0.5 * torque["width"], torque["y"] + 0.5 * torque["height"])
+    page.mouse.wheel(0, -200)
+    page.wait_for_timeout(100)
+    wheeled = windows(page)
+    assert len(set(wheeled)) == 1 and wheeled[0] != zoomed[0]
+    page.click("#reset-zoom")
+    assert windows(page) == full
     page.locator("#content").evaluate("e => e.scrollTo(0, e.scrollHeight)")
     page.wait_for_timeout(200)
     run.shot("3-plots")
