@@ -178,6 +178,7 @@ export class Plots {
       ],
       legend: { live: true },
       cursor: {
+        y: false, // no horizontal crosshair: the y scales of the plots differ
         sync: { key: SYNC_KEY, scales: ["x", null] },
         drag: { x: true, y: false, setScale: true },
         // double-click: every plot back to the whole plan
@@ -199,9 +200,12 @@ export class Plots {
 
   /** Copy one chart's time window to the others. */
   _syncScale(u, key) {
-    if (key !== "x" || this.syncing) return;
+    if (key !== "x") return;
     const { min, max } = u.scales.x;
     if (min == null || max == null) return;
+    // the window each chart shows, on its panel (read by the end-to-end test)
+    u.root.parentElement.dataset.window = `${min.toFixed(4)},${max.toFixed(4)}`;
+    if (this.syncing) return;
     this.syncing = true;
     try {
       for (const other of this.charts) {
