@@ -444,8 +444,11 @@ export class PlanView {
     for (const { w, texts } of labels.values()) {
       const [sx, sy] = this.toScreen(w.x, w.y);
       const label = `t = ${texts.join(" · ")}`;
-      ctx.strokeText(label, sx + 10, sy - 10);
-      ctx.fillText(label, sx + 10, sy - 10);
+      // to the right of the waypoint, or to its left near the right edge
+      const right = sx + 10 + ctx.measureText(label).width < this.width - 4;
+      ctx.textAlign = right ? "left" : "right";
+      ctx.strokeText(label, right ? sx + 10 : sx - 10, sy - 10);
+      ctx.fillText(label, right ? sx + 10 : sx - 10, sy - 10);
     }
     ctx.restore();
   }
