@@ -61,12 +61,16 @@ async def _on_validation(request: Request, exc: Exception) -> Response:
 
 async def _on_http(request: Request, exc: Exception) -> Response:
     assert isinstance(exc, StarletteHTTPException)
-    code = _HTTP_CODES.get(exc.status_code)
-    if code is None:
-        code = ProblemCode.internal if exc.status_code >= 500 else ProblemCode.validation_error
+    status = exc.status_code
     detail = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
+    if status == 400:
+        # FastAPI's "error parsing the body" (not UTF-8, not JSON): a body that is not valid
+        status, detail = 422, "the request body is not valid JSON"
+    code = _HTTP_CODES.get(status)
+    if code is None:
+        code = ProblemCode.internal if status >= 500 else ProblemCode.validation_error
     headers = dict(exc.headers) if exc.headers else None
-    return problem_response(problem_body(code, exc.status_code, detail), headers, request.url.path)
+    return problem_response(problem_body(code, status, detail), headers, request.url.path)
 
 
 async def _on_error(request: Request, exc: Exception) -> Response:

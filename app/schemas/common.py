@@ -13,7 +13,8 @@ MAX_ARRAY = 2_000_000
 #: the largest magnitude any coordinate, time or derived quantity may have in a request
 BIG = 1e9
 
-REQUEST_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+#: strict: no silent coercion (``false`` or ``"1"`` is not a number, ``1`` is not a boolean)
+REQUEST_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, strict=True)
 RESPONSE_CONFIG = ConfigDict(extra="forbid")
 
 

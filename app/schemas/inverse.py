@@ -18,13 +18,13 @@ _Positions = Annotated[
 class InverseLimits(RequestModel):
     """Limits to check the motion against; each one left out is not checked."""
 
-    motor_torque: float | None = Field(default=None, gt=0.0, le=1e3, allow_inf_nan=False)
-    motor_torque_rate: float | None = Field(default=None, gt=0.0, le=1e7, allow_inf_nan=False)
-    motor_speed: float | None = Field(default=None, gt=0.0, le=1e5, allow_inf_nan=False)
-    motor_power: float | None = Field(default=None, gt=0.0, le=1e6, allow_inf_nan=False)
-    speed: float | None = Field(default=None, gt=0.0, le=100.0, allow_inf_nan=False)
-    angular_speed: float | None = Field(default=None, gt=0.0, le=100.0, allow_inf_nan=False)
-    lateral_acceleration: float | None = Field(default=None, gt=0.0, le=100.0, allow_inf_nan=False)
+    motor_torque: float | None = Field(default=None, ge=1e-3, le=1e3, allow_inf_nan=False)
+    motor_torque_rate: float | None = Field(default=None, ge=1e-3, le=1e7, allow_inf_nan=False)
+    motor_speed: float | None = Field(default=None, ge=1e-3, le=1e5, allow_inf_nan=False)
+    motor_power: float | None = Field(default=None, ge=1e-3, le=1e6, allow_inf_nan=False)
+    speed: float | None = Field(default=None, ge=1e-3, le=100.0, allow_inf_nan=False)
+    angular_speed: float | None = Field(default=None, ge=1e-3, le=100.0, allow_inf_nan=False)
+    lateral_acceleration: float | None = Field(default=None, ge=1e-3, le=100.0, allow_inf_nan=False)
 
 
 class InverseRequest(RequestModel):
@@ -47,7 +47,7 @@ class InverseRequest(RequestModel):
     )
     min_speed: float = Field(
         default=1e-3,
-        gt=0.0,
+        ge=1e-6,
         le=1.0,
         allow_inf_nan=False,
         description="below this speed [m/s] the heading is interpolated",

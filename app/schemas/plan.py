@@ -42,34 +42,34 @@ class LimitsIn(RequestModel):
     required, a limit left out is not imposed."""
 
     motor_torque: float = Field(
-        gt=0.0, le=1e3, allow_inf_nan=False, description="|T_i| <= motor_torque [N m]"
+        ge=1e-4, le=1e3, allow_inf_nan=False, description="|T_i| <= motor_torque [N m]"
     )
     motor_torque_rate: float | None = Field(
         default=None,
-        gt=0.0,
+        ge=1e-3,
         le=1e7,
         allow_inf_nan=False,
         description="|dT_i/dt| limit [N m/s]; default motor_torque / 0.05 s",
     )
     motor_speed: float | None = Field(
-        default=None, gt=0.0, le=1e5, allow_inf_nan=False, description="motor speed [rad/s]"
+        default=None, ge=1e-3, le=1e5, allow_inf_nan=False, description="motor speed [rad/s]"
     )
     motor_power: float | None = Field(
         default=None,
-        gt=0.0,
+        ge=1e-3,
         le=1e6,
         allow_inf_nan=False,
         description="|T_i omega_m,i| limit [W]",
     )
     speed: float | None = Field(
-        default=None, gt=0.0, le=100.0, allow_inf_nan=False, description="|v| limit [m/s]"
+        default=None, ge=1e-3, le=100.0, allow_inf_nan=False, description="|v| limit [m/s]"
     )
     angular_speed: float | None = Field(
-        default=None, gt=0.0, le=100.0, allow_inf_nan=False, description="|omega| limit [rad/s]"
+        default=None, ge=1e-3, le=100.0, allow_inf_nan=False, description="|omega| limit [rad/s]"
     )
     lateral_acceleration: float | None = Field(
         default=None,
-        gt=0.0,
+        ge=1e-3,
         le=100.0,
         allow_inf_nan=False,
         description="|v omega| limit [m/s^2]",
@@ -114,7 +114,7 @@ class PlanRequest(RequestModel):
     )
     duration: float | None = Field(
         default=None,
-        gt=0.0,
+        ge=1e-2,
         le=3600.0,
         allow_inf_nan=False,
         description="fixed duration [s] (required by objective energy)",
@@ -122,7 +122,7 @@ class PlanRequest(RequestModel):
     allow_reverse: bool = Field(default=False, description="allow v < 0")
     corridor: float | None = Field(
         default=None,
-        gt=0.0,
+        ge=1e-3,
         le=100.0,
         allow_inf_nan=False,
         description="half-width of the corridor about each straight segment [m]",
@@ -140,7 +140,7 @@ class PlanRequest(RequestModel):
     )
     time_limit: float | None = Field(
         default=None,
-        gt=0.0,
+        ge=1e-3,
         le=3600.0,
         allow_inf_nan=False,
         description="solver wall-time limit [s]; default and cap are server settings",

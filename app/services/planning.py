@@ -3,10 +3,12 @@ with its torque references and phase currents (worker process)."""
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from pydantic import ValidationError
 
 from app.core.errors import ProblemError, too_large
@@ -17,6 +19,8 @@ from app.services.columns import col, scalar
 from app.services.validation import validation_problem
 from app.workers.protocol import WorkerConfig
 from planners import PlanProblem, PlanResult, PlanStatus, plan
+
+log = logging.getLogger("app.plan")
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,20 @@ def run_plan(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Solve (in a worker): the response body and statistics, or raise a problem."""
     t0 = time.perf_counter()
-    result = plan(task.problem, time_limit=time_limit)
+    try:
+        result = plan(task.problem, time_limit=time_limit)
+    except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+        # numbers the planner cannot handle (e.g. an extreme robot); logged for inspection
+        log.warning("planner raised", exc_info=True)
+        err = ProblemError(
+            ProblemCode.solver_failure,
+            422,
+            f"the planner failed on this request ({type(exc).__name__}); check that the "
+            "robot and limits are physically plausible",
+            solver_status=PlanStatus.solver_failure.value,
+        )
+        err.stats = {"solver_status": PlanStatus.solver_failure.value}
+        raise err from None
     plan_seconds = time.perf_counter() - t0
     if not result.status.ok:
         raise _failure(result, time_limit)
