@@ -361,13 +361,19 @@ async function init() {
   } else if (robot.status === "fulfilled") {
     showProblem(scenarios.reason);
   }
-  // a link may name a scenario: /#scenario=square-4m
+  loadFromHash();
+  window.addEventListener("hashchange", loadFromHash);
+  setPageState("idle");
+}
+
+/** A link may name a scenario: /#scenario=square-4m. */
+function loadFromHash() {
   const wanted = new URLSearchParams(location.hash.slice(1)).get("scenario");
-  if (wanted && state.scenarios.some((s) => s.name === wanted)) {
+  if (wanted && state.scenarios.some((s) => s.name === wanted) && !state.busy) {
     $("scenario").value = wanted;
     loadScenario(wanted);
+    setPageState("idle");
   }
-  setPageState("idle");
 }
 
 init();

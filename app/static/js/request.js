@@ -118,6 +118,9 @@ export function buildRequest(waypoints, extras = {}) {
     else if (value !== undefined) setPath(body, id, value);
   }
   body.objective = byId("objective").value;
+  if (body.objective === "energy" && body.duration === undefined) {
+    errors.push({ field: "duration", message: "objective energy needs a duration" });
+  }
   if (byId("allow_reverse").checked) body.allow_reverse = true;
   const robot = {};
   for (const input of document.querySelectorAll("#robot-fields input[data-robot]")) {
