@@ -119,3 +119,32 @@ def simulate(
     states = states_grid[idx]
     torques_out = np.column_stack([np.interp(to, ts, T[:, j]) for j in range(NU)])
     return DirectResult(t=to, states=states, torques=torques_out)
+
+
+def interval_end_states(
+    params: RobotParams,
+    starts: ArrayLike,
+    torque_start: ArrayLike,
+    torque_end: ArrayLike,
+    durations: ArrayLike,
+    *,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+) -> FloatArray:
+    """Integrate eq. (9) over many independent intervals at once (CVODES, mapped).
+
+    Interval j starts at state ``starts[j]`` (shape (n, 5)), lasts ``durations[j]`` [s]
+    (shape (n,)) and has the motor torque linear from ``torque_start[j]`` to
+    ``torque_end[j]`` [N m] (shapes (n, 2)). Returns the end states, shape (n, 5).
+    Used to measure the local error of a discretised trajectory.
+    """
+    x0 = np.asarray(starts, dtype=float)
+    T0 = np.asarray(torque_start, dtype=float)
+    T1 = np.asarray(torque_end, dtype=float)
+    h = np.asarray(durations, dtype=float).reshape(-1)
+    n = h.size
+    if x0.shape != (n, NX) or T0.shape != (n, NU) or T1.shape != (n, NU):
+        raise ValueError("starts (n, 5), torque_start/torque_end (n, 2), durations (n,)")
+    pcols = np.vstack([T0.T, T1.T, h[None, :], np.repeat(params.vector()[:, None], n, axis=1)])
+    F = _interval_integrator(rtol, atol)
+    return np.asarray(F(x0.T, pcols), dtype=float).T

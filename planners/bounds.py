@@ -131,14 +131,10 @@ def initial_decision(layout: Layout, guess: PathGuess) -> FloatArray:
     seg_int = layout.segment_of_interval()
     tau = np.diff(guess.waypoint_times)
     c = radau_points()
-    times = [np.array([0.0])]
-    for j in range(layout.n_intervals):
-        k = int(seg_int[j])
-        j0 = j - int(np.sum(layout.intervals[:k]))
-        base = guess.waypoint_times[k] + tau[k] * (j0 + c[1:]) / layout.intervals[k]
-        times.append(base)
-    Zg = guess.at(np.concatenate(times))
-    h = tau[seg_int] / np.asarray(layout.intervals)[seg_int]
+    h = tau[seg_int] * layout.nominal_fractions()
+    starts = np.concatenate([[0.0], np.cumsum(h)[:-1]])
+    times = np.concatenate([[0.0], (starts[:, None] + h[:, None] * c[None, 1:]).ravel()])
+    Zg = guess.at(times)
     T_end = Zg[3::3, 5:7]
     T_start = Zg[0:-1:3, 5:7]
     U = (T_end - T_start) / h[:, None]

@@ -6,12 +6,15 @@ import math
 
 import numpy as np
 
+from model.direct import interval_end_states
 from model.dynamics import FloatArray, state_derivative, wheel_torques_for
 from planners.constraints import LIMIT_ROWS, limit_function
 from planners.problem import PlanProblem
 from planners.references import bounded_projection, hat_loads
 from planners.sampling import Solution
 
+#: estimated open-loop drift at the goal [m] above which the mesh is refined
+DRIFT_TOLERANCE = 4e-3
 DENSE_TOLERANCE = 1e-3  # relative excess over a limit that triggers refinement
 REFERENCE_OVERSAMPLING = 16  # fine-grid points per output sample for the projection
 
@@ -67,6 +70,11 @@ def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], 
             continue
         over = np.abs(vals[:, r]) > bound * (1 + DENSE_TOLERANCE)
         bad.update(int(s) for s in np.unique(seg[over]))
+    if not problem.allow_reverse:
+        # V >= 0 between the points too (beyond a tolerance of the speed scale)
+        scale = problem.limits.speed if problem.limits.speed is not None else 1.0
+        backwards = z[:, 3] < -DENSE_TOLERANCE * scale
+        bad.update(int(s) for s in np.unique(seg[backwards]))
     if problem.corridor is not None:
         pts = np.array([[w.x, w.y] for w in problem.waypoints])
         d = pts[seg + 1] - pts[seg]
@@ -99,3 +107,30 @@ def torque_samples(problem: PlanProblem, sol: Solution, t: FloatArray) -> FloatA
     loads = hat_loads(t, tf, reference_torques(problem, z, zdot))
     bound = problem.limits.motor_torque
     return np.column_stack([bounded_projection(t, loads[:, c], bound) for c in range(2)])
+
+
+def drift_contributions(problem: PlanProblem, sol: Solution) -> FloatArray:
+    """Each interval's estimated contribution [m] to the open-loop drift at the goal, (N,).
+
+    Interval j is integrated exactly (CVODES) from its collocated start state with its
+    linear torque; the local error e_j = (exact - collocated) end state gives
+
+        d_j = |e_xy| + |e_psi| s_rem + |e_V| t_rem,
+
+    with s_rem and t_rem the path length and time still to go: a heading error turns into
+    a lateral error proportional to the distance left, a speed error into an along-track
+    error proportional to the time left.
+    """
+    Z, h = sol.Z, sol.h
+    starts, ends = Z[0:-1:3], Z[3::3]
+    exact = interval_end_states(problem.robot, starts[:, :5], starts[:, 5:7], ends[:, 5:7], h)
+    err = exact - ends[:, :5]
+    t_end = sol.t_start + h
+    pts = Z[3::3, 0:2]
+    seg_len = np.linalg.norm(np.diff(np.vstack([Z[:1, 0:2], pts]), axis=0), axis=1)
+    s_rem = np.sum(seg_len) - np.cumsum(seg_len)
+    t_rem = sol.duration - t_end
+    d: FloatArray = (
+        np.linalg.norm(err[:, 0:2], axis=1) + np.abs(err[:, 2]) * s_rem + np.abs(err[:, 3]) * t_rem
+    )
+    return d

@@ -7,13 +7,15 @@ integrates those small impulse errors into centimetres of drift. So the samples 
 instead the bounded L2 projection of T onto the hat functions phi_i of the grid (the basis of
 linear interpolation):
 
-    minimise  integral (sum_i c_i phi_i(t) - T(t))^2 dt   subject to  |c_i| <= T_max,
+    minimise  integral (sum_i c_i phi_i(t) - T(t))^2 dt,
 
-i.e. M c = b on the free samples, with the tridiagonal mass matrix
-M_ii = (h_{i-1} + h_i)/3, M_i,i+1 = h_i/6 and b_i = integral T phi_i dt (trapezoidal rule on
-a fine grid that contains the mesh points). The bound is handled by an active-set loop
-(fix violators at the bound, release those whose multiplier has the wrong sign), each step
-one banded solve, O(K).
+i.e. M c = b, with the tridiagonal mass matrix M_ii = (h_{i-1} + h_i)/3,
+M_i,i+1 = h_i/6 and b_i = integral T phi_i dt (trapezoidal rule on a fine grid that contains
+the mesh points); summing the rows shows that the interpolant keeps the impulse integral T dt
+exactly. Where a kink next to a saturated stretch makes the projection overshoot the limit
+(by up to about rate x h / 8), the sample is clipped and the clipped impulse is handed to the
+nearest samples with room, so the impulse stays exact: a plain bounded least-squares fit
+loses it there, and on a 37 s route that alone drifts the open-loop robot by centimetres.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from scipy.linalg import solve_banded
 
 from model.dynamics import FloatArray
 
-MAX_ACTIVE_SET_STEPS = 50
+MAX_SPREAD = 20  # samples either side that may take a clipped excess
 
 
 def hat_loads(t: FloatArray, tf: FloatArray, f: FloatArray) -> FloatArray:
@@ -56,37 +58,43 @@ def _mass_bands(t: FloatArray) -> FloatArray:
     return ab
 
 
-def _mass_times(ab: FloatArray, c: FloatArray) -> FloatArray:
-    out: FloatArray = ab[1] * c
-    out[:-1] += ab[0, 1:] * c[1:]
-    out[1:] += ab[2, :-1] * c[:-1]
+def projection(t: FloatArray, b: FloatArray) -> FloatArray:
+    """Unbounded L2 projection: solve M c = b (tridiagonal), shape (K,)."""
+    c: FloatArray = solve_banded((1, 1), _mass_bands(t), b)
+    return c
+
+
+def impulse_preserving_clip(t: FloatArray, c: FloatArray, bound: float) -> FloatArray:
+    """Clip ``c`` to [-bound, bound] and hand each clipped excess to the nearest samples
+    (1, then 2, ... up to ``MAX_SPREAD`` away, before after) that have room, so that the
+    interpolant's integral (impulse) is unchanged: sample i carries the weight
+    w_i = (h_{i-1} + h_i) / 2 in that integral, so an excess e_i moves as e_i w_i / w_j."""
+    out = c.copy()
+    h = np.diff(t)
+    w = np.zeros(t.size)
+    w[:-1] += h / 2
+    w[1:] += h / 2
+    n = t.size
+    for i in np.flatnonzero(np.abs(out) > bound):
+        excess = (out[i] - np.sign(out[i]) * bound) * w[i]  # impulse to move [N m s]
+        out[i] = np.sign(out[i]) * bound
+        for step in range(1, MAX_SPREAD + 1):
+            for j in (i - step, i + step):
+                if excess == 0.0 or not 0 <= j < n:
+                    continue
+                room = (np.sign(excess) * bound - out[j]) * w[j]
+                if room * excess <= 0.0:
+                    continue
+                take = excess if abs(excess) <= abs(room) else room
+                out[j] += take / w[j]
+                excess -= take
     return out
 
 
 def bounded_projection(t: FloatArray, b: FloatArray, bound: float) -> FloatArray:
-    """Samples c (K,) minimising the L2 error of their linear interpolant, |c| <= bound.
+    """Samples c (K,): the L2 projection of the module docstring, then clipped to
+    |c| <= bound with the clipped impulse moved to neighbouring samples.
 
     t: (K,) grid; b: (K,) loads from :func:`hat_loads`.
     """
-    ab = _mass_bands(t)
-    fixed = np.zeros(t.size, dtype=int)  # -1 at lower bound, +1 at upper, 0 free
-    c = solve_banded((1, 1), ab, b)
-    for _ in range(MAX_ACTIVE_SET_STEPS):
-        grad = _mass_times(ab, c) - b
-        release = ((fixed > 0) & (grad > 0)) | ((fixed < 0) & (grad < 0))
-        add = (fixed == 0) & (np.abs(c) > bound)
-        if not release.any() and not add.any():
-            break
-        fixed[release] = 0
-        fixed[add] = np.sign(c[add]).astype(int)
-        A = ab.copy()
-        rhs = b.copy()
-        idx = np.flatnonzero(fixed)
-        A[1, idx] = 1.0
-        # zero the fixed rows' off-diagonals: row i lives in A[0, i+1] and A[2, i-1]
-        A[0, idx[idx + 1 < t.size] + 1] = 0.0
-        A[2, idx[idx > 0] - 1] = 0.0
-        rhs[idx] = fixed[idx] * bound
-        c = solve_banded((1, 1), A, rhs)
-    clipped: FloatArray = np.clip(c, -bound, bound)
-    return clipped
+    return impulse_preserving_clip(t, projection(t, b), bound)

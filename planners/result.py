@@ -15,7 +15,9 @@ class PlanStatus(StrEnum):
     """Outcome of a plan. Only ``optimal`` and ``acceptable`` carry a trajectory."""
 
     optimal = "optimal"  #: IPOPT converged to its tolerance and every check passed
-    acceptable = "acceptable"  #: converged to IPOPT's looser "acceptable" tolerance
+    #: converged to IPOPT's looser "acceptable" tolerance, or converged but a limit is still
+    #: exceeded between mesh points after refinement (the message and verification say which)
+    acceptable = "acceptable"
     infeasible = "infeasible"  #: no trajectory satisfies the constraints (see diagnosis)
     time_limit = "time_limit"  #: the solver's wall-time limit was reached
     iteration_limit = "iteration_limit"  #: the solver's iteration limit was reached

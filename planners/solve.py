@@ -23,7 +23,9 @@ from model.srm import envelope_torque
 from planners.bounds import Bounds, initial_decision, nlp_bounds, nlp_parameters
 from planners.checks import (
     DENSE_TOLERANCE,
+    DRIFT_TOLERANCE,
     dense_check,
+    drift_contributions,
     limit_ratios,
     limit_values,
     sample_times,
@@ -54,7 +56,6 @@ _STATUS = {
     "Solve_Succeeded": PlanStatus.optimal,
     "Solved_To_Acceptable_Level": PlanStatus.acceptable,
     "Infeasible_Problem_Detected": PlanStatus.infeasible,
-    "Restoration_Failed": PlanStatus.infeasible,
     "Maximum_Iterations_Exceeded": PlanStatus.iteration_limit,
     "Maximum_WallTime_Exceeded": PlanStatus.time_limit,
     "Maximum_CpuTime_Exceeded": PlanStatus.time_limit,
@@ -128,6 +129,22 @@ class _Outcome:
     iterations: int
 
 
+def _drifting_segments(problem: PlanProblem, sol: Solution) -> set[int]:
+    """Segments to refine so the estimated open-loop drift falls below DRIFT_TOLERANCE:
+    the largest contributors (see :func:`planners.checks.drift_contributions`) that together
+    hold at least half of the estimate."""
+    d = drift_contributions(problem, sol)
+    per_seg = np.bincount(
+        sol.layout.segment_of_interval(), weights=d, minlength=sol.layout.n_segments
+    )
+    total = float(per_seg.sum())
+    if total <= DRIFT_TOLERANCE:
+        return set()
+    order = np.argsort(per_seg)[::-1]
+    share = np.cumsum(per_seg[order]) / total
+    return {int(k) for k in order[: int(np.searchsorted(share, 0.5)) + 1]}
+
+
 def _optimise(
     problem: PlanProblem,
     guess: PathGuess,
@@ -174,6 +191,7 @@ def _optimise(
             )
         sol = Solution.from_w(layout, run.w)
         dense, bad = dense_check(problem, sol)
+        bad |= _drifting_segments(problem, sol)
         if not refine or not bad or refinements >= MAX_REFINEMENTS:
             return _Outcome(
                 run, sol, tr, cached_all, build_s, refinements, dense, solves, solve_s, iters
@@ -349,8 +367,8 @@ def plan(
         problem
     )
     initial = mesh_intervals(problem)
-    hint_key = (initial, active_families(problem))
-    intervals = cache.mesh_hints.get(hint_key, initial)
+    hint_key = problem.model_dump_json()
+    intervals = cache.mesh_hint(hint_key) or initial
     fixed = problem.duration is not None
     w_time, w_energy = (0.0, 1.0) if fixed else (1.0, 0.0)
     out = _optimise(
@@ -364,12 +382,13 @@ def plan(
         cache=cache,
     )
     if out.run.status.ok and out.sol is not None:
-        cache.mesh_hints[hint_key] = out.tr.layout.intervals
+        cache.remember_mesh(hint_key, out.tr.layout.intervals)
         msg = "optimal" if out.run.status is PlanStatus.optimal else "solved to acceptable level"
         over = {k: v for k, v in out.dense.items() if v > 1 + DENSE_TOLERANCE}
         if over:
             worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))
-            msg += f"; between mesh points after refinement the plan still exceeds: {worst}"
+            msg = f"between mesh points after refinement the plan still exceeds: {worst}"
+            out.run.status = PlanStatus.acceptable
         return _build_result(problem, out, msg)
     diagnosis = None
     if out.run.status in (PlanStatus.infeasible, PlanStatus.solver_failure) and diagnose:

@@ -3,7 +3,8 @@
 Phases: one per waypoint segment k = 0..S-1 with its own free duration tau_k, split into
 N_k mesh intervals. The interval lengths h_j are decision variables (a moving mesh), so the
 solver can put mesh points where the torques switch; tau_k = sum of its h_j, and each h_j is
-kept within [H_MIN_FRACTION, H_MAX_FRACTION] x tau_k / N_k by linear rows. Each interval
+kept within [H_MIN_FRACTION, H_MAX_FRACTION] x phi_j tau_k by linear rows, phi_j a nominal
+mesh graded towards the segment ends (:meth:`Layout.nominal_fractions`). Each interval
 carries the LGR degree-3
 collocation of :mod:`planners.collocation` for the augmented dynamics
 
@@ -21,7 +22,7 @@ w_reg, u_scale)``.
 
 Objective:  w_time sum tau_k + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
             + w_reg int (u_L^2 + u_R^2) / u_scale^2 dt   (Radau quadrature, exact here)
-            + MESH_WEIGHT mean_j (N_k h_j / tau_k - 1)^2.
+            + MESH_WEIGHT mean_j (h_j / (phi_j tau_k) - 1)^2.
 
 Constraints g, in order: collocation defects (7 x 3 per interval, = 0); per point the
 active general limit rows (those of :data:`planners.constraints.G_ROWS` whose limit is given)
@@ -60,8 +61,12 @@ NU = 2
 N_QEXTRA = 5  # T_scale, w_time, w_energy, w_reg, u_scale
 ROWS_PER_POINT = len(G_ROWS) + 2
 CACHE_SIZE = 32
+HINTS_SIZE = 256
 H_MIN_FRACTION = 0.5
 H_MAX_FRACTION = 2.0
+#: depth of the nominal mesh grading towards both ends of a segment (see
+#: :meth:`Layout.nominal_fractions`), where torques ramp at starts, stops and corners
+GRADING = 0.6
 #: weight [s] of the mean squared deviation of N_k h_j / tau_k from 1: makes the moving mesh
 #: unique where the solution does not care where its mesh points are
 MESH_WEIGHT = 1e-2
@@ -113,6 +118,21 @@ class Layout:
     @property
     def n_defects(self) -> int:
         return NZ * DEGREE * self.n_intervals
+
+    def nominal_fractions(self) -> np.ndarray:
+        """phi_j, the nominal share of its segment's duration of each interval, shape (N,).
+
+        phi_j proportional to 1 - GRADING cos(2 pi (j + 1/2) / N_k) within each segment
+        (summing to one there): intervals near a segment's ends are (1 - GRADING) / (1 +
+        GRADING) times those in its middle. The solver moves each h_j within
+        [H_MIN_FRACTION, H_MAX_FRACTION] x phi_j tau_k.
+        """
+        parts = []
+        for nk in self.intervals:
+            j = np.arange(nk)
+            raw = 1.0 - GRADING * np.cos(2 * np.pi * (j + 0.5) / nk) if nk > 2 else np.ones(nk)
+            parts.append(raw / raw.sum())
+        return np.concatenate(parts)
 
     def segment_of_interval(self) -> np.ndarray:
         """Segment index of each interval, shape (N,)."""
@@ -266,19 +286,21 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
             g_path.append(ca.vertcat(*[lv[r] for r in rows]))
         if "corridor" in layout.families:
             g_path.append(corridor_offsets(zm, wp[:, k], wp[:, k + 1]))
-    # mesh-ratio rows: N_k h_j - H_MIN tau_k >= 0 and N_k h_j - H_MAX tau_k <= 0
+    # mesh-ratio rows: h_j - H_MIN phi_j tau_k >= 0 and h_j - H_MAX phi_j tau_k <= 0
     g_mesh = []
     mesh_pen: ca.SX = ca.SX(0)
     starts = np.concatenate([[0], np.cumsum(layout.intervals)])
+    phi = layout.nominal_fractions()
     g_tau = [tv[k] - ca.sum1(hv[int(starts[k]) : int(starts[k + 1])]) for k in range(S)]
     for j in range(N):
         k = int(seg_of_int[j])
         tau_k = tv[k]
-        nk = layout.intervals[k]
         g_mesh.append(
-            ca.vertcat(nk * hv[j] - H_MIN_FRACTION * tau_k, nk * hv[j] - H_MAX_FRACTION * tau_k)
+            ca.vertcat(
+                hv[j] - H_MIN_FRACTION * phi[j] * tau_k, hv[j] - H_MAX_FRACTION * phi[j] * tau_k
+            )
         )
-        mesh_pen += (nk * hv[j] / tau_k - 1) ** 2
+        mesh_pen += (hv[j] / (phi[j] * tau_k) - 1) ** 2
     f = (
         w_time * ca.sum1(tv)
         + w_energy * energy_total / T_scale**2
@@ -336,9 +358,9 @@ class TranscriptionCache:
         )
         self._lock = Lock()
         self.builds = 0
-        #: refined mesh last used for an initial mesh (by layout key): later requests of the
-        #: same structure start there, so they do not pay the refinement solves again
-        self.mesh_hints: dict[tuple[tuple[int, ...], tuple[str, ...]], tuple[int, ...]] = {}
+        #: refined mesh of a request (keyed by the problem's JSON): the same request again
+        #: starts there and does not pay the refinement solves a second time
+        self._hints: OrderedDict[str, tuple[int, ...]] = OrderedDict()
 
     def get(self, layout: Layout) -> tuple[Transcription, bool]:
         """(transcription, was_cached) for ``layout``."""
@@ -355,9 +377,23 @@ class TranscriptionCache:
                 self._items.popitem(last=False)
         return tr, False
 
+    def mesh_hint(self, key: str) -> tuple[int, ...] | None:
+        """The refined mesh remembered for ``key``, if any."""
+        with self._lock:
+            return self._hints.get(key)
+
+    def remember_mesh(self, key: str, intervals: tuple[int, ...]) -> None:
+        """Remember the refined mesh of a request (bounded LRU of HINTS_SIZE entries)."""
+        with self._lock:
+            self._hints[key] = intervals
+            self._hints.move_to_end(key)
+            while len(self._hints) > HINTS_SIZE:
+                self._hints.popitem(last=False)
+
     def clear(self) -> None:
         with self._lock:
             self._items.clear()
+            self._hints.clear()
 
 
 DEFAULT_CACHE = TranscriptionCache()

@@ -75,7 +75,8 @@ def _lateral_offsets(res: PlanResult) -> np.ndarray:
 def test_corridor_alone_is_feasible_and_costs_time() -> None:
     free = _plan(L_TURN)
     narrow = _plan({**L_TURN, "corridor": 0.05})
-    assert free.status is PlanStatus.optimal and narrow.status is PlanStatus.optimal
+    # the narrow case ends "acceptable": see test_corridor_held_within_dense_tolerance
+    assert free.status is PlanStatus.optimal and narrow.status.ok
     assert free.duration is not None and narrow.duration is not None
     # observed 3.52 s free, 4.18 s inside the corridor
     assert narrow.duration > free.duration * 1.1
@@ -86,8 +87,8 @@ def test_corridor_alone_is_feasible_and_costs_time() -> None:
 @pytest.mark.xfail(
     strict=True,
     reason="observed corridor excursion 0.05009 m on the samples (dense ratio 1.0020) after "
-    "MAX_REFINEMENTS = 3 refinements (8 -> 64 intervals per segment); the plan is still "
-    "reported optimal, with the excess named in its message",
+    "MAX_REFINEMENTS = 3 refinements (8 -> 64 intervals per segment); the plan is reported "
+    "acceptable, with the excess named in its message",
 )
 def test_corridor_held_within_dense_tolerance() -> None:
     narrow = _plan({**L_TURN, "corridor": 0.05})

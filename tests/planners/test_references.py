@@ -40,3 +40,13 @@ def test_bound_holds_and_is_active_where_the_profile_saturates() -> None:
     unbounded = bounded_projection(t, hat_loads(t, tf, f[:, None])[:, 0], 1e9)
     assert np.max(np.abs(unbounded)) > 1.0 + 1e-3  # the plain projection overshoots
     assert np.isclose(np.abs(c), 1.0).sum() >= 4
+
+
+def test_clipping_keeps_the_impulse() -> None:
+    t = np.linspace(0.0, 2.0, 41)
+    tf = np.linspace(0.0, 2.0, 40001)
+    f = np.clip(3.0 * np.sin(2.3 * tf), -1.0, 1.0)
+    loads = hat_loads(t, tf, f[:, None])[:, 0]
+    c = bounded_projection(t, loads, 1.0)
+    exact = float(np.sum((f[:-1] + f[1:]) / 2 * np.diff(tf)))
+    assert _interp_integral(t, c) == pytest.approx(exact, abs=1e-9)
