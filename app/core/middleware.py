@@ -103,6 +103,8 @@ class RequestContextMiddleware:
                 status = int(message["status"])
                 headers = list(message.get("headers", []))
                 headers.append((b"x-request-id", rid.encode()))
+                app_ms = 1e3 * (time.perf_counter() - start)
+                headers.append((b"server-timing", f"app;dur={app_ms:.3f}".encode()))
                 message = {**message, "headers": headers}
             await send(message)
 

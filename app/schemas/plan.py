@@ -74,6 +74,11 @@ class LimitsIn(RequestModel):
         allow_inf_nan=False,
         description="|v omega| limit [m/s^2]",
     )
+    motor_envelope: bool = Field(
+        default=False,
+        description="also keep each motor inside its SRM torque-speed envelope at the bus "
+        "voltage (tightens motor_torque, motor_power and motor_speed)",
+    )
 
 
 class CurrentsOptions(RequestModel):

@@ -9,12 +9,18 @@ from numpy.typing import ArrayLike, NDArray
 
 from app.core.errors import internal_error
 
+#: float64 columns are rounded to this many decimals of their SI unit (1 nm, 1 ns, 1 nrad,
+#: 1 nN m, ...), far below any physical resolution, which makes the JSON about 35 % smaller
+DECIMALS = 9
+
 
 def col(values: ArrayLike, dtype: type[np.floating[Any]] = np.float64) -> NDArray[Any]:
     """A finite 1-D C-contiguous array (orjson writes it as a JSON array of numbers)."""
     arr = np.ascontiguousarray(np.asarray(values, dtype=dtype).reshape(-1))
     if not np.all(np.isfinite(arr)):
         raise internal_error("a computed column is not finite")
+    if arr.dtype == np.float64:
+        arr = np.round(arr, DECIMALS)
     return arr
 
 

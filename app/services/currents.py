@@ -94,6 +94,7 @@ def _pair_cols(values: NDArray[Any]) -> dict[str, NDArray[Any]]:
 
 def simulate_currents(
     robot: RobotParams,
+    motor: Any | None,
     t: NDArray[Any],
     torque_left: NDArray[Any],
     torque_right: NDArray[Any],
@@ -108,6 +109,7 @@ def simulate_currents(
 
     Args:
         robot: the robot (gear ratio).
+        motor: the motor (:class:`model.srm.MotorParams`); None for the default profile.
         t: (K,) sample times [s]; torque_*: (K,) motor torque references [N m];
             motor_speed_*: (K,) motor speeds [rad/s].
         options: output period, bucket cap and envelope flag of the request.
@@ -134,7 +136,8 @@ def simulate_currents(
             f"currents output_period lengthened from {options.output_period:.4g} s to "
             f"{period:.4g} s by the bucket cap"
         )
-    motor = motor_factory()
+    if motor is None:
+        motor = motor_factory()
     res = simulate_drives(
         robot,
         motor,

@@ -123,6 +123,7 @@ def run_simulate(
         else:
             currents, warnings = srm.simulate_currents(
                 robot,
+                None,
                 res.t,
                 res.torques[:, 0],
                 res.torques[:, 1],

@@ -8,6 +8,7 @@ had to be killed past its hard timeout, or the worker's own problem).
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from starlette.responses import Response
@@ -32,6 +33,7 @@ _TIMING_KEYS = (
     ("solver", "solve_seconds"),
     ("currents", "currents_seconds"),
     ("encode", "encode_seconds"),
+    ("ipc", "ipc_seconds"),
 )
 
 
@@ -66,6 +68,7 @@ async def run_task(
 ) -> Response:
     """Run ``kind(payload)`` in the pool: the JSON response or a raised problem."""
     task = Task(kind, payload, time_limit=time_limit, request_id=request_id_var.get())
+    t0 = time.perf_counter()
     try:
         outcome = await pool.submit(task, hard_timeout(settings, time_limit))
     except OverloadedError:
@@ -100,6 +103,11 @@ async def run_task(
             f"the request ran far past its time limit of {time_limit:.4g} s and was stopped",
             time_limit=time_limit,
         ) from None
+    roundtrip = time.perf_counter() - t0
+    worker = float(outcome.stats.get("worker_seconds", 0.0))
+    outcome.stats["ipc_seconds"] = max(
+        0.0, roundtrip - worker - float(outcome.stats.get("queue_seconds", 0.0))
+    )
     if not outcome.ok:
         raise _problem_of(outcome)
     assert outcome.body is not None

@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -18,6 +19,7 @@ from app.services import currents as srm
 from app.services.columns import col, scalar
 from app.services.validation import validation_problem
 from app.workers.protocol import WorkerConfig
+from model.srm import MotorParams, default_motor
 from planners import PlanProblem, PlanResult, PlanStatus, plan
 
 log = logging.getLogger("app.plan")
@@ -25,27 +27,41 @@ log = logging.getLogger("app.plan")
 
 @dataclass(frozen=True)
 class PlanTask:
-    """What a worker needs for one plan (picklable)."""
+    """What a worker needs for one plan (picklable): the validated request."""
 
-    problem: PlanProblem
-    currents: CurrentsOptions | None
+    request: PlanRequest
+
+    @property
+    def currents(self) -> CurrentsOptions | None:
+        """The currents options in force (None: no simulation)."""
+        c = self.request.currents
+        if c is True:
+            return CurrentsOptions()
+        if c is False:
+            return None
+        return c
 
 
 def build_plan_task(request: PlanRequest) -> PlanTask:
-    """The planner's problem of a request (raises a 422 problem for cross-field errors)."""
+    """The task of a schema-valid request (the planner's own checks run in the worker)."""
+    return PlanTask(request=request)
+
+
+@cache
+def _default_motor() -> MotorParams:
+    # validated once per process: its commutation check costs about a millisecond
+    return default_motor()
+
+
+def plan_problem(request: PlanRequest) -> PlanProblem:
+    """The planner's problem of a request (a 422 problem for the planner's cross-field
+    checks, e.g. waypoints closer than 1 cm)."""
     body = request.model_dump(exclude={"currents", "time_limit"}, exclude_none=True)
+    body["motor"] = _default_motor()
     try:
-        problem = PlanProblem.from_request(body)
+        return PlanProblem.from_request(body)
     except ValidationError as exc:
         raise validation_problem(exc.errors(), prefix=()) from None
-    currents: CurrentsOptions | None
-    if request.currents is True:
-        currents = CurrentsOptions()
-    elif request.currents is False:
-        currents = None
-    else:
-        currents = request.currents
-    return PlanTask(problem=problem, currents=currents)
 
 
 def _failure(result: PlanResult, time_limit: float) -> ProblemError:
@@ -112,8 +128,9 @@ def run_plan(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Solve (in a worker): the response body and statistics, or raise a problem."""
     t0 = time.perf_counter()
+    problem = plan_problem(task.request)
     try:
-        result = plan(task.problem, time_limit=time_limit)
+        result = plan(problem, time_limit=time_limit)
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
         # numbers the planner cannot handle (e.g. an extreme robot); logged for inspection
         log.warning("planner raised", exc_info=True)
@@ -142,15 +159,17 @@ def run_plan(
     warnings: list[str] = []
     currents: dict[str, Any] | None = None
     t1 = time.perf_counter()
-    if task.currents is not None:
+    options = task.currents
+    if options is not None:
         currents, warnings = srm.simulate_currents(
-            task.problem.robot,
+            problem.robot,
+            problem.motor,
             traj.t,
             torques.left,
             torques.right,
             traj.motor_speed_left,
             traj.motor_speed_right,
-            task.currents,
+            options,
             max_duration=config.currents_max_duration,
             max_buckets=config.currents_max_buckets,
         )

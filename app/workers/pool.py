@@ -296,6 +296,9 @@ class WorkerPool:
         outcome = conn.recv()
         if not isinstance(outcome, Outcome):
             raise EOFError("unexpected message from the worker")
+        if outcome.body_follows:
+            outcome.body = conn.recv_bytes()
+            outcome.body_follows = False
         return outcome
 
     async def _run_job(self, slot: _Slot, job: _Job) -> None:

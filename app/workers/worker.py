@@ -48,8 +48,12 @@ def worker_main(conn: Connection, worker_id: int, config: WorkerConfig) -> None:
         if task is None:
             break
         outcome = run_task(task, config)
+        body, outcome.body = outcome.body, None
+        outcome.body_follows = body is not None
         try:
             conn.send(outcome)
+            if body is not None:
+                conn.send_bytes(body)
         except (BrokenPipeError, OSError):
             break
     conn.close()

@@ -97,7 +97,7 @@ def test_validation_errors_list_the_fields(client: httpx.Client) -> None:
     fields = {e.field for e in p.errors or []}
     assert fields == {"limits.motor_torque", "waypoints.2.headng"}
     types = {e.type for e in p.errors or []}
-    assert types == {"greater_than", "extra_forbidden"}
+    assert types == {"greater_than_equal", "extra_forbidden"}
 
 
 def test_nan_infinity_and_bad_json_are_rejected(client: httpx.Client) -> None:

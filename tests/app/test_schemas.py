@@ -10,11 +10,12 @@ import pytest
 from pydantic import BaseModel, ValidationError
 
 from app.schemas.inverse import InverseRequest
-from app.schemas.plan import PlanRequest
+from app.schemas.plan import LimitsIn, PlanRequest, WaypointIn
 from app.schemas.robot import RobotOverride
 from app.schemas.simulate import SimulateRequest
-from app.services.planning import build_plan_task
+from app.services.planning import build_plan_task, plan_problem
 from model.params import RobotParams
+from planners.problem import Limits, Waypoint
 from tests.app.conftest import SCENARIOS, scenario
 
 SCENARIO_NAMES = sorted(p.stem for p in SCENARIOS.glob("*.json"))
@@ -24,9 +25,9 @@ REQUEST_MODELS: list[type[BaseModel]] = [PlanRequest, SimulateRequest, InverseRe
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
 def test_scenarios_validate_as_they_are(name: str) -> None:
     req = PlanRequest.model_validate(scenario(name))
-    task = build_plan_task(req)
-    assert len(task.problem.waypoints) == len(req.waypoints)
-    assert task.currents is not None  # currents are on by default
+    problem = plan_problem(req)
+    assert len(problem.waypoints) == len(req.waypoints)
+    assert build_plan_task(req).currents is not None  # currents are on by default
 
 
 def test_unknown_fields_are_rejected_everywhere() -> None:
@@ -53,6 +54,11 @@ def test_nan_and_infinity_are_rejected(value: float) -> None:
     body["limits"]["speed"] = value
     with pytest.raises(ValidationError):
         PlanRequest.model_validate(body)
+
+
+def test_request_models_mirror_the_planner_models() -> None:
+    assert set(LimitsIn.model_fields) == set(Limits.model_fields)
+    assert set(WaypointIn.model_fields) == set(Waypoint.model_fields)
 
 
 def test_robot_override_mirrors_robot_params() -> None:
