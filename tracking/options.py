@@ -1,0 +1,188 @@
+"""Validated options of the tracking controller and of the simulated plant (SI units).
+
+Field names are the ones an HTTP API would expose (``controller`` and ``plant`` objects of a
+track request); every value is checked on construction and an invalid one raises
+:class:`pydantic.ValidationError` whose ``loc`` is the field name.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from model.params import RobotParams
+
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Scale = Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)]
+
+
+class Weights(BaseModel):
+    """LQR weights written as Bryson's rule: the error each state may reach for the cost of
+    the control that may be spent on it.
+
+    The stage cost of the error e = (e_a, e_c, e_psi, e_V, e_omega, z_a, z_c) and the feedback
+    torque u (motor side, left and right) is
+
+        l(e, u) = sum_i (e_i / e_i,max)^2 + sum_j (u_j / (u_share T_max))^2,
+
+    i.e. Q = diag(1 / e_max^2) (in the path frame: along-track e_a and cross-track e_c) and
+    R = I / (u_share T_max)^2. The terminal weight adds ``terminal_scale`` x Q on the position
+    errors at the end of the plan.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    along_track: Positive = Field(default=0.01, description="e_a,max [m]")
+    cross_track: Positive = Field(default=0.006, description="e_c,max [m]")
+    heading: Positive = Field(default=0.01, description="e_psi,max [rad]")
+    speed: Positive = Field(default=0.1, description="e_V,max [m/s]")
+    yaw_rate: Positive = Field(default=0.1, description="e_omega,max [rad/s]")
+    along_track_integral: Positive = Field(
+        default=0.01, description="z_a,max, integral of e_a [m s]"
+    )
+    cross_track_integral: Positive = Field(
+        default=0.01, description="z_c,max, integral of e_c [m s]"
+    )
+    torque_share: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
+        default=0.5, description="u_share: feedback torque budget as a share of T_max [-]"
+    )
+    terminal_scale: NonNegative = Field(
+        default=10.0, description="terminal weight on the position errors, x Q [-]"
+    )
+
+
+class ControllerOptions(BaseModel):
+    """Options of :class:`tracking.controller.TrackingController` and of :func:`tracking.gains`.
+
+    rate: controller sampling rate f_c [Hz]; the feedback is held constant (zero-order hold)
+    over each period h = 1 / f_c, the feed-forward profile is passed to the torque loop as the
+    plan's linear interpolation (re-timed by the governor).
+    integral: integral action on the path-frame position errors (z_a, z_c).
+    governor: re-time the reference so that the along-track error is driven to zero (see
+    :mod:`tracking.governor`); off means a purely time-indexed reference tau = t.
+    governor_gain: k_g [1/s] of the along-track correction in the governor's rate law.
+    governor_max_rate: largest d tau / dt [-] (the reference may run ahead of real time when
+    the robot is ahead of the plan).
+    governor_speed_band: (v_lo, v_hi) [m/s]: below v_lo the plan's speed is too low to
+    re-time by (d tau / dt = 1, the LQR handles e_a), above v_hi the governor acts fully,
+    linear blend in between.
+    anti_windup: ``conditional`` freezes the integrators while the command is saturated;
+    ``back_calculation`` bleeds them by k_aw (T_sat - T_cmd) instead; ``none`` for tests.
+    steering_priority: when the command exceeds the limit, keep the differential (steering)
+    part of the torque and clip the common (speed) part first.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    rate: Annotated[float, Field(ge=10.0, le=2000.0, allow_inf_nan=False)] = Field(
+        default=100.0, description="controller rate f_c [Hz]"
+    )
+    weights: Weights = Field(default_factory=Weights)
+    integral: bool = True
+    governor: bool = True
+    governor_gain: Annotated[float, Field(ge=0.0, le=1000.0, allow_inf_nan=False)] = Field(
+        default=10.0, description="k_g [1/s]"
+    )
+    governor_max_rate: Annotated[float, Field(ge=1.0, le=5.0, allow_inf_nan=False)] = 1.5
+    governor_length: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
+        default=0.25, description="L: length that weighs heading against position [m]"
+    )
+    schedule_error_cap: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
+        default=0.01, description="bound on the along-track error against the schedule [m]"
+    )
+    schedule_lead: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = Field(
+        default=1.0, description="largest |tau_s - tau| the schedule keeps [s]"
+    )
+    governor_speed_band: tuple[Positive, Positive] = Field(
+        default=(0.05, 0.15), description="(v_lo, v_hi) [m/s]"
+    )
+    anti_windup: str = Field(default="conditional", pattern="^(conditional|back_calculation|none)$")
+    back_calculation_gain: NonNegative = Field(
+        default=20.0, description="k_aw of back-calculation [1/s] (per unit of R-scaled torque)"
+    )
+    steering_priority: bool = True
+    adapt: bool = True
+    estimator_forget_time: Annotated[float, Field(gt=0.0, le=100.0, allow_inf_nan=False)] = Field(
+        default=3.0, description="T_forget of the torque-gain estimator [s]"
+    )
+    governor_margin_gain: Annotated[float, Field(ge=0.0, le=5.0, allow_inf_nan=False)] = Field(
+        default=1.0, description="g_m: feedback torque share per unit of model error [-]"
+    )
+    governor_lookahead: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = Field(
+        default=1.0, description="H: look-ahead of the speed-scale target, plan time [s]"
+    )
+    governor_scale_time: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
+        default=0.2, description="T_s: time constant of the speed scale [s]"
+    )
+    governor_scale_rate: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
+        default=0.5, description="largest |d sigma / dt| [1/s]"
+    )
+
+
+class PlantPerturbation(BaseModel):
+    """How the simulated robot differs from the planning model (identity by default).
+
+    Applied to the planning robot's parameters: m1 <- platform_mass_scale m1,
+    J1 <- platform_inertia_scale J1, r <- wheel_radius_scale r, l <- half_track_scale l,
+    a <- a + com_offset_shift, C_rr <- rolling_resistance (absolute, replaces the model's),
+    v_s <- rolling_smoothing_speed when given, b <- viscous_friction when given.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    platform_mass_scale: Scale = 1.0
+    platform_inertia_scale: Scale = 1.0
+    wheel_radius_scale: Scale = 1.0
+    half_track_scale: Scale = 1.0
+    com_offset_shift: Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)] = Field(
+        default=0.0, description="[m]"
+    )
+    rolling_resistance: Annotated[float | None, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = Field(
+        default=None, description="C_rr of the plant [-]; None keeps the model's"
+    )
+    rolling_smoothing_speed: Annotated[float | None, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = (
+        Field(default=None, description="v_s of the plant [m/s]; None keeps the model's")
+    )
+    viscous_friction: Annotated[float | None, Field(ge=0.0, le=100.0, allow_inf_nan=False)] = Field(
+        default=None, description="b of the plant [N m s/rad]; None keeps the model's"
+    )
+
+    def apply(self, robot: RobotParams) -> RobotParams:
+        """The plant's parameters: ``robot`` with this perturbation applied (validated)."""
+        return robot.with_overrides(
+            platform_mass=robot.platform_mass * self.platform_mass_scale,
+            platform_inertia=robot.platform_inertia * self.platform_inertia_scale,
+            wheel_radius=robot.wheel_radius * self.wheel_radius_scale,
+            half_track=robot.half_track * self.half_track_scale,
+            com_offset=robot.com_offset + self.com_offset_shift,
+            rolling_resistance=self.rolling_resistance,
+            rolling_smoothing_speed=self.rolling_smoothing_speed,
+            viscous_friction=self.viscous_friction,
+        )
+
+
+class SimulationOptions(BaseModel):
+    """Options of the closed-loop simulation (:func:`tracking.simulate.closed_loop`).
+
+    plant_step: fixed RK4 step of the plant h_p [s] (rounded so that a whole number of steps
+    fills each controller period); settle_time: how long the simulation runs past the end of
+    the plan (closed loop: after the re-timed reference reaches t_f, its arrival; open loop:
+    after t_f), the final error is measured then [s]; max_delay: the closed-loop run stops at
+    (1 + max_delay) t_f + settle_time at the latest [-]; position_noise: standard deviation of
+    white Gaussian noise on the measured x and y [m] (seeded by ``seed``); measurement_delay:
+    the controller sees the state this long ago [s] (rounded to plant steps);
+    torque_loop: ``ideal`` (the motor delivers the saturated command) or ``srm`` (the
+    switching-level drive of :mod:`model.srm`, when available).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    plant_step: Annotated[float, Field(ge=1e-5, le=0.01, allow_inf_nan=False)] = 1e-3
+    settle_time: Annotated[float, Field(ge=0.0, le=60.0, allow_inf_nan=False)] = 2.0
+    max_delay: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 1.0
+    position_noise: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
+    measurement_delay: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
+    seed: Annotated[int, Field(ge=0)] = 0
+    torque_loop: str = Field(default="ideal", pattern="^(ideal|srm)$")
