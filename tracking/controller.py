@@ -84,23 +84,26 @@ def saturate(
     steering_priority: bool = True,
     feedforward: FloatArray | None = None,
     reserve: float = 0.3,
+    reserve_threshold: float = 0.1,
 ) -> FloatArray:
     """Saturate motor torques (..., 2) (left, right) at +-limit [N m].
 
     Without priority each torque is clipped. With steering priority the command is split into
     the common part c = (T_L + T_R)/2 (drives V) and the differential part d = (T_R - T_L)/2
-    (drives omega); d is clipped first, to +-(limit - min(|c - c_ff|, reserve limit)), then
-    c to +-(limit - |d|); T_L = c - d, T_R = c + d. Both satisfy |T_i| <= limit. The reserve
-    keeps part of the limit for the speed loop's own correction c - c_ff (c_ff the common part
+    (drives omega); d is clipped first, to +-(limit - k) with the reserve
+    k = clip(|c - c_ff| - reserve_threshold limit, 0, reserve limit), then c to
+    +-(limit - |d|); T_L = c - d, T_R = c + d. Both satisfy |T_i| <= limit. The reserve keeps
+    part of the limit for a large correction c - c_ff of the speed loop (c_ff the common part
     of ``feedforward``, (..., 2), zero if None): a robot that cannot brake while it steers at
-    the limit speeds up in a bend (through a45 omega^2) and never recovers.
+    the limit speeds up in a bend (through a45 omega^2) and never recovers. Small corrections
+    (below the threshold) never take torque from steering, which would feed back into yaw.
     """
     T = np.asarray(T, dtype=float)
     if not steering_priority:
         return np.clip(T, -limit, limit)
     c = 0.5 * (T[..., 0] + T[..., 1])
     c_ff = 0.0 if feedforward is None else 0.5 * (feedforward[..., 0] + feedforward[..., 1])
-    keep = np.minimum(np.abs(c - c_ff), reserve * limit)
+    keep = np.clip(np.abs(c - c_ff) - reserve_threshold * limit, 0.0, reserve * limit)
     d = np.clip(0.5 * (T[..., 1] - T[..., 0]), -(limit - keep), limit - keep)
     room = limit - np.abs(d)
     c = np.clip(c, -room, room)
@@ -189,11 +192,11 @@ class TrackingController:
         # acceleration per unit of common / differential torque: (2 B[3,0], 2 B[4,1])
         self._mode_gain = np.array([2.0 * B[0, 3, 0], 2.0 * B[0, 4, 1]])
         self._last: FloatArray | None = None
-        # commanded mean torques of past periods, newest last, for the estimator: the pair of
-        # measurements (k-1, k) spans [t_k-1 - d, t_k - d], i.e. d / h periods back
-        self._delay_periods = measurement_delay / self.period
-        n_hist = math.ceil(self._delay_periods) + 2
-        self._torque_history = np.zeros((n_hist, 2))
+        self._cmd: Command | None = None
+        # torque profiles of past periods, newest last, for the estimator: the pair of
+        # measurements (k-1, k) spans [t_k-1 - d, t_k - d], i.e. round(d / h) periods back
+        self._delay_periods = round(measurement_delay / self.period)
+        self._profiles: list[FloatArray] = []
 
     # ---- re-timing ----------------------------------------------------------------------
     def _retime_torque(self, tau: float, sigma: float, sigma_rate: float) -> FloatArray:
@@ -224,7 +227,7 @@ class TrackingController:
         hi = max(hi, lo + 1)
         need = self._cd_plan[lo:hi] - self._q_plan[lo:hi] * (gyro / self._mode_gain)
         demand = float(np.max(rho[0] * np.abs(need[:, 0]) + rho[1] * np.abs(need[:, 1])))
-        if demand <= beta * self.limit:
+        if demand <= beta * self.limit * (1.0 + self.estimator.dead_band):
             return 1.0
         return math.sqrt(beta * self.limit / demand)
 
@@ -270,7 +273,9 @@ class TrackingController:
         h = self.period
         measured = np.asarray(measured, dtype=float)
         if opts.adapt and self._last is not None:
-            self.estimator.update(self._last, measured, self._delayed_torque())
+            past = len(self._profiles) - 1 - self._delay_periods
+            if past >= 0:
+                self.estimator.update(self._last, measured, self._profiles[past])
         self._last = measured.copy()
         rho = self.estimator.inflation if opts.adapt else np.ones(2)
         gyro = self.estimator.gyroscopic if opts.adapt else np.zeros(2)
@@ -328,7 +333,7 @@ class TrackingController:
             )
             rt1 = self._retime_torque(tau1, sig1, sigma_rate) + self._gyro_torque(s_r1, gyro)
         cmd = from_common(rho * to_common(ff0 + rt0)) + u
-        sat = saturate(cmd, self.limit, opts.steering_priority, cmd - u)
+        sat = saturate(cmd, self.limit, opts.steering_priority, cmd - u, opts.saturation_reserve)
         saturated = bool(np.any(np.abs(sat - cmd) > 1e-9 * max(1.0, self.limit)))
         if opts.integral:
             ez = e[:2].copy()
@@ -352,8 +357,7 @@ class TrackingController:
             self.tau_s = float(np.clip(tau_s, self.tau - lead, self.tau + lead))
             if not opts.governor:
                 self.tau_s = self.tau
-        self._push_torque(sat)
-        return Command(
+        self._cmd = Command(
             tau=tau_now,
             tau_rate=tau_rate,
             sigma=sigma_now,
@@ -366,22 +370,33 @@ class TrackingController:
             saturated=saturated,
             holding=holding,
         )
+        return self._cmd
 
-    def _push_torque(self, torque: FloatArray) -> None:
-        self._torque_history = np.roll(self._torque_history, -1, axis=0)
-        self._torque_history[-1] = torque
+    def torque_profile(self, n_sub: int) -> FloatArray:
+        """The torque command over the latest period at 2 n_sub + 1 equally spaced times
+        t_k + j h / (2 n_sub), j = 0..2 n_sub, shape (2 n_sub + 1, 2) [N m]:
+        sat(rho (T_plan(tau(t)) + re-timing and gyroscopic terms) + u_k), |T_i| <= T_max.
 
-    def _delayed_torque(self) -> FloatArray:
-        """Mean torque over the period the latest pair of measurements spans (2,) [N m]."""
-        d = self._delay_periods
-        i = math.floor(d)
-        f = d - i
-        hist = self._torque_history
-        a = hist[-1 - i]
-        b = hist[-2 - i] if i + 2 <= hist.shape[0] else a
-        return np.asarray((1.0 - f) * a + f * b, dtype=float)
-
-    def record_torque(self, mean_torque: FloatArray) -> None:
-        """Replace the latest period's torque by the mean the torque loop was commanded over
-        the period (2,) [N m] (the feed-forward varies inside the period)."""
-        self._torque_history[-1] = np.asarray(mean_torque, dtype=float)
+        Call once per period after :meth:`step`; the profile is kept for the estimator.
+        """
+        cmd = self._cmd
+        if cmd is None:
+            raise RuntimeError("torque_profile() before step()")
+        ref = self.reference
+        tf = ref.duration
+        offsets = np.arange(2 * n_sub + 1) * (self.period / (2 * n_sub))
+        if cmd.holding:
+            ff = np.zeros((offsets.size, 2))
+        else:
+            frac = offsets / self.period
+            tau_nodes = np.minimum(cmd.tau + cmd.tau_rate * offsets, tf)
+            extra = cmd.retime_start + frac[:, None] * (cmd.retime_end - cmd.retime_start)
+            ff = from_common(cmd.inflation * to_common(ref.torque(tau_nodes) + extra))
+        opts = self.options
+        out = saturate(
+            ff + cmd.feedback, self.limit, opts.steering_priority, ff, opts.saturation_reserve
+        )
+        self._profiles.append(out.T.copy())
+        if len(self._profiles) > self._delay_periods + 2:
+            self._profiles.pop(0)
+        return out

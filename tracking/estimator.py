@@ -10,10 +10,13 @@ The plant is taken as the model with an unknown gain k_j on the torque part, an 
 gyroscopic coefficient c_j (a different centre-of-mass offset or mass changes a45 omega^2 and
 a54 V omega) and an unknown bias b_j (unmodelled dissipation such as rolling resistance):
 
-    (w_j(t_k+1) - w_j(t_k)) / h - f_j(s_k, 0) = k_j g_j(s_k, Tbar_k) + c_j q_j(s_k) + b_j,
-    q_V = omega^2,  q_omega = V omega,
+    (w_j(t_k+1) - w_j,model(t_k+1)) / h + g_j(s_k, Tbar_k)
+        = k_j g_j(s_k, Tbar_k) + c_j q_j(s_k) + b_j,      q_V = omega^2,  q_omega = V omega,
 
-w = (V, omega) measured, Tbar_k the mean torque commanded over the period. theta_j =
+w = (V, omega) measured, w_model(t_k+1) the model's own prediction (RK4 over the period from
+the measured s_k with the commanded torque profile), Tbar_k the profile's mean (Simpson). The
+left side is g_j exactly when the plant is the model, so the estimate then stays at
+theta = (1, 0, 0): the one-step regression has no discretisation bias. theta_j =
 (k_j, c_j, b_j) is estimated by recursive least squares with exponential forgetting (factor
 lambda = exp(-h / T_forget)):
 
@@ -34,6 +37,7 @@ import numpy as np
 
 from model.dynamics import FloatArray, functions
 from model.params import RobotParams
+from tracking.plant import period_integrator
 
 
 class GainEstimator:
@@ -64,14 +68,25 @@ class GainEstimator:
         self.P = np.stack([np.eye(3), np.eye(3)])
         self._f = functions()["f_motor"]
 
-    def update(self, s_prev: FloatArray, s_now: FloatArray, torque_mean: FloatArray) -> None:
-        """One RLS step from consecutive measured states (5,) and the mean torque (2,)."""
+    def update(self, s_prev: FloatArray, s_now: FloatArray, profile: FloatArray) -> None:
+        """One RLS step from consecutive measured states (5,) and the torque commanded over
+        the period between them, ``profile`` (2, 2n + 1) at equally spaced times."""
+        n_sub = (profile.shape[1] - 1) // 2
+        pred = np.asarray(
+            period_integrator(n_sub)(s_prev, profile, self.h / n_sub, self.p), dtype=float
+        )[:, -1]
+        w = np.full(profile.shape[1], 2.0)
+        w[1::2] = 4.0
+        w[0] = w[-1] = 1.0
+        t_mean = profile @ (w / w.sum())
         cols = self._f(
-            np.column_stack([s_prev, s_prev]), np.column_stack([np.zeros(2), torque_mean]), self.p
+            np.column_stack([s_prev, s_prev]), np.column_stack([np.zeros(2), t_mean]), self.p
         )
         F = np.asarray(cols, dtype=float)
-        free, torque = F[3:5, 0], F[3:5, 1] - F[3:5, 0]
-        y = (s_now[3:5] - s_prev[3:5]) / self.h - free
+        torque = F[3:5, 1] - F[3:5, 0]
+        # innovation of the model's own RK4 prediction over the period, plus the model's
+        # torque part: y = g exactly when the plant is the model (theta stays (1, 0, 0))
+        y = (s_now[3:5] - pred[3:5]) / self.h + torque
         q = (s_prev[4] ** 2, s_prev[3] * s_prev[4])
         for j in range(2):
             phi = np.array([torque[j], q[j], 1.0])

@@ -11,7 +11,7 @@ Error state (n = 7), path frame (see :mod:`tracking.linearize`):
 (A, B from CasADi's Jacobians of eq. 9; u the motor-side feedback torque (left, right) [N m])
 are discretised at the controller period h with a zero-order hold on u, exactly:
 
-    expm([[F, G], [0, 0]] h) = [[Phi_k, Gamma_k], [0, I]].
+    expm([[F, G], [0, 0]] h) = [[Phi_k, Gamma_k], [0, I]]   (:func:`batch_expm`).
 
 The gains minimise the discrete approximation of the quadratic cost
 
@@ -39,7 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm, solve_discrete_are
+from scipy.linalg import solve_discrete_are
 
 from model.dynamics import FloatArray
 from model.params import RobotParams
@@ -100,6 +100,28 @@ def weight_matrices(weights: Weights, torque_limit: float) -> tuple[FloatArray, 
     return Q, R
 
 
+def batch_expm(M: FloatArray, order: int = 12) -> FloatArray:
+    """exp(M) for a batch of square matrices (N, n, n): Taylor series of ``order`` terms after
+    scaling by 2^-s so that every ||M 2^-s||_1 <= 1/2, then s squarings.
+
+    The truncation error is below 0.5^(order + 1) / (order + 1)! ~ 4e-14 relative before the
+    squarings (the controller grid keeps ||F h|| well below 1, so s is usually 0).
+    """
+    M = np.asarray(M, dtype=float)
+    norm = float(np.max(np.sum(np.abs(M), axis=-2))) if M.size else 0.0
+    s = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    A = M / 2.0**s
+    n = M.shape[-1]
+    E = np.broadcast_to(np.eye(n), M.shape).copy()
+    term = E.copy()
+    for k in range(1, order + 1):
+        term = term @ A / k
+        E += term
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
 def discretise(A: FloatArray, B: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Exact ZOH discretisation of the error dynamics with integral states.
 
@@ -112,7 +134,7 @@ def discretise(A: FloatArray, B: FloatArray, h: FloatArray) -> tuple[FloatArray,
     M[:, 5, 0] = 1.0
     M[:, 6, 1] = 1.0
     M[:, :5, N_STATES:] = B
-    E = expm(M * np.asarray(h, dtype=float)[:, None, None])
+    E = batch_expm(M * np.asarray(h, dtype=float)[:, None, None])
     return E[:, :N_STATES, :N_STATES], E[:, :N_STATES, N_STATES:]
 
 

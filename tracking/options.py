@@ -7,9 +7,9 @@ track request); every value is checked on construction and an invalid one raises
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from model.params import RobotParams
 
@@ -56,22 +56,34 @@ class Weights(BaseModel):
 class ControllerOptions(BaseModel):
     """Options of :class:`tracking.controller.TrackingController` and of :func:`tracking.gains`.
 
-    rate: controller sampling rate f_c [Hz]; the feedback is held constant (zero-order hold)
-    over each period h = 1 / f_c, the feed-forward profile is passed to the torque loop as the
-    plan's linear interpolation (re-timed by the governor).
-    integral: integral action on the path-frame position errors (z_a, z_c).
-    governor: re-time the reference so that the along-track error is driven to zero (see
-    :mod:`tracking.governor`); off means a purely time-indexed reference tau = t.
-    governor_gain: k_g [1/s] of the along-track correction in the governor's rate law.
-    governor_max_rate: largest d tau / dt [-] (the reference may run ahead of real time when
-    the robot is ahead of the plan).
-    governor_speed_band: (v_lo, v_hi) [m/s]: below v_lo the plan's speed is too low to
-    re-time by (d tau / dt = 1, the LQR handles e_a), above v_hi the governor acts fully,
-    linear blend in between.
-    anti_windup: ``conditional`` freezes the integrators while the command is saturated;
-    ``back_calculation`` bleeds them by k_aw (T_sat - T_cmd) instead; ``none`` for tests.
-    steering_priority: when the command exceeds the limit, keep the differential (steering)
-    part of the torque and clip the common (speed) part first.
+    Law (see :mod:`tracking.controller` and ``docs/tracking.md``):
+
+    - rate: controller sampling rate f_c [Hz]; the feedback is held (zero-order hold) over
+      each period h = 1 / f_c, the feed-forward reaches the torque loop as the plan's linear
+      interpolation, re-timed.
+    - weights: the LQR weights (:class:`Weights`).
+    - integral: integral action on the along-track (against the schedule) and cross-track
+      errors, states z_a, z_c.
+    - anti_windup: ``conditional`` freezes the integrators in a period whose command
+      saturates; ``back_calculation`` bleeds them at rate k_aw = ``back_calculation_gain``
+      towards the saturated command; ``none`` lets them wind up (for comparisons).
+    - steering_priority: when the command exceeds the limit, the differential (steering) part
+      is kept first, the common (speed) part clipped, except for a reserve of
+      ``saturation_reserve`` x T_max for the speed loop's own correction.
+
+    Time governor (``governor``; off: tau = t, the reference is time-indexed):
+
+    - governor_gain k_g [1/s], governor_length L [m], governor_max_rate [-],
+      governor_speed_band (v_lo, v_hi) [m/s]: the path parameter's rate law (generalised
+      projection of the robot on the path with the metric |dp|^2 + L^2 dpsi^2).
+    - schedule_error_cap [m], schedule_lead [s]: the along-track error against the schedule
+      tau_s is bounded by the cap, tau_s stays within the lead of tau.
+    - adapt: estimate the plant's torque gain and gyroscopic coefficients online
+      (:mod:`tracking.estimator`, forgetting time ``estimator_forget_time`` [s]) and use them
+      in the feed-forward and the speed scale.
+    - governor_margin_gain g_m [-], governor_lookahead H [s], governor_scale_time T_s [s],
+      governor_scale_rate [1/s]: the speed scale sigma (torque headroom, look-ahead, lag and
+      rate bound).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -81,31 +93,36 @@ class ControllerOptions(BaseModel):
     )
     weights: Weights = Field(default_factory=Weights)
     integral: bool = True
+    anti_windup: Literal["conditional", "back_calculation", "none"] = "conditional"
+    back_calculation_gain: Annotated[float, Field(ge=0.0, le=1e3, allow_inf_nan=False)] = Field(
+        default=20.0, description="k_aw of back-calculation [1/s]"
+    )
+    steering_priority: bool = True
+    saturation_reserve: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = Field(
+        default=0.3, description="share of T_max kept for the speed loop's correction [-]"
+    )
     governor: bool = True
     governor_gain: Annotated[float, Field(ge=0.0, le=1000.0, allow_inf_nan=False)] = Field(
         default=10.0, description="k_g [1/s]"
     )
-    governor_max_rate: Annotated[float, Field(ge=1.0, le=5.0, allow_inf_nan=False)] = 1.5
     governor_length: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
         default=0.25, description="L: length that weighs heading against position [m]"
+    )
+    governor_max_rate: Annotated[float, Field(ge=1.0, le=5.0, allow_inf_nan=False)] = Field(
+        default=1.5, description="largest d tau / dt [-]"
+    )
+    governor_speed_band: tuple[Positive, Positive] = Field(
+        default=(0.05, 0.15), description="(v_lo, v_hi) [m/s]"
     )
     schedule_error_cap: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
         default=0.01, description="bound on the along-track error against the schedule [m]"
     )
     schedule_lead: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = Field(
-        default=1.0, description="largest |tau_s - tau| the schedule keeps [s]"
+        default=1.0, description="largest |tau_s - tau| [s]"
     )
-    governor_speed_band: tuple[Positive, Positive] = Field(
-        default=(0.05, 0.15), description="(v_lo, v_hi) [m/s]"
-    )
-    anti_windup: str = Field(default="conditional", pattern="^(conditional|back_calculation|none)$")
-    back_calculation_gain: NonNegative = Field(
-        default=20.0, description="k_aw of back-calculation [1/s] (per unit of R-scaled torque)"
-    )
-    steering_priority: bool = True
     adapt: bool = True
     estimator_forget_time: Annotated[float, Field(gt=0.0, le=100.0, allow_inf_nan=False)] = Field(
-        default=3.0, description="T_forget of the torque-gain estimator [s]"
+        default=3.0, description="T_forget of the estimator [s]"
     )
     governor_margin_gain: Annotated[float, Field(ge=0.0, le=5.0, allow_inf_nan=False)] = Field(
         default=1.0, description="g_m: feedback torque share per unit of model error [-]"
@@ -119,6 +136,13 @@ class ControllerOptions(BaseModel):
     governor_scale_rate: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
         default=0.5, description="largest |d sigma / dt| [1/s]"
     )
+
+    @model_validator(mode="after")
+    def _band(self) -> Self:
+        lo, hi = self.governor_speed_band
+        if not lo < hi:
+            raise ValueError("governor_speed_band must be (v_lo, v_hi) with v_lo < v_hi")
+        return self
 
 
 class PlantPerturbation(BaseModel):
@@ -174,7 +198,9 @@ class SimulationOptions(BaseModel):
     white Gaussian noise on the measured x and y [m] (seeded by ``seed``); measurement_delay:
     the controller sees the state this long ago [s] (rounded to plant steps);
     torque_loop: ``ideal`` (the motor delivers the saturated command) or ``srm`` (the
-    switching-level drive of :mod:`model.srm`, when available).
+    switching-level drive of :mod:`model.srm`; not available yet, see
+    :data:`tracking.simulate.SRM_UNAVAILABLE`); divergence_distance: the closed-loop run stops
+    (and is flagged ``diverged``) when the position error exceeds it [m].
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -185,4 +211,7 @@ class SimulationOptions(BaseModel):
     position_noise: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
     measurement_delay: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
     seed: Annotated[int, Field(ge=0)] = 0
-    torque_loop: str = Field(default="ideal", pattern="^(ideal|srm)$")
+    divergence_distance: Annotated[float, Field(gt=0.0, le=1e3, allow_inf_nan=False)] = Field(
+        default=5.0, description="stop the run when the position error exceeds this [m]"
+    )
+    torque_loop: Literal["ideal", "srm"] = "ideal"

@@ -29,12 +29,18 @@ from model.direct import simulate as direct_simulate
 from model.dynamics import FloatArray
 from model.params import RobotParams
 from planners import PlanResult
-from tracking.controller import TrackingController, from_common, saturate, to_common
+from tracking.controller import TrackingController
 from tracking.lqr import Gains, compute_gains
 from tracking.metrics import path_errors
 from tracking.options import ControllerOptions, PlantPerturbation, SimulationOptions
 from tracking.plant import IdealTorqueLoop, Plant, TorqueLoop
 from tracking.reference import Reference
+
+SRM_UNAVAILABLE = (
+    "torque_loop 'srm' needs a switching-level drive that can be advanced period by period "
+    "(phase flux linkages, currents and hysteresis states carried between calls); model.srm "
+    "simulates whole trajectories from de-energised phases only. Pass a TorqueLoop instead."
+)
 
 #: |T_i| >= (1 - AT_LIMIT_TOL) T_max counts as "at the limit" in ``saturation_share``.
 AT_LIMIT_TOL = 1e-3
@@ -53,7 +59,8 @@ class RunResult:
     clipped_share: share of controller periods whose command was clipped by the
     saturation [-] (0 in open loop); max_torque: largest |T_i| applied (substeps included)
     [N m]; arrival_time: first time the reference reached t_f (closed loop; t_f in open loop)
-    [s]; final_heading_error [rad] and final_speed [m/s] at t_end.
+    [s]; final_heading_error [rad] and final_speed [m/s] at t_end; diverged: the closed-loop
+    run was stopped because the position error exceeded ``divergence_distance``.
     """
 
     loop: str
@@ -75,6 +82,7 @@ class RunResult:
     arrival_time: float
     final_heading_error: float
     final_speed: float
+    diverged: bool = False
 
 
 @dataclass(frozen=True)
@@ -101,6 +109,7 @@ def _summary(
     clipped_share: float,
     max_torque: float,
     arrival: float,
+    diverged: bool = False,
 ) -> RunResult:
     err = path_errors(reference, t, states)
     goal = reference.goal
@@ -128,6 +137,7 @@ def _summary(
             math.atan2(math.sin(final[2] - psi_f), math.cos(final[2] - psi_f))
         ),
         final_speed=float(final[3]),
+        diverged=diverged,
     )
 
 
@@ -156,6 +166,8 @@ def closed_loop(
     """
     copts = controller or ControllerOptions()
     sopts = simulation or SimulationOptions()
+    if torque_loop is None and sopts.torque_loop == "srm":
+        raise NotImplementedError(SRM_UNAVAILABLE)
     loop = torque_loop or IdealTorqueLoop()
     h = gains.period
     limit = gains.torque_limit
@@ -178,17 +190,13 @@ def closed_loop(
     rho_out = np.ones((max_periods + 1, 2))
     torque_out = np.zeros((max_periods + 1, 2))
     states_out[0] = s
-    offsets: FloatArray = np.arange(2 * n_sub + 1) * (hp / 2)
-    frac = offsets / h
-    simpson = np.full(2 * n_sub + 1, 2.0)
-    simpson[1::2] = 4.0
-    simpson[0] = simpson[-1] = 1.0
-    simpson /= simpson.sum()
+    offsets: FloatArray = np.arange(2 * n_sub + 1, dtype=float) * (hp / 2)
     at_limit_steps = 0
     clipped = 0
     max_torque = 0.0
     arrival = math.inf
     k = 0
+    diverged = False
     while k < max_periods and k * h < arrival + sopts.settle_time - 1e-9:
         i_meas = max(0, k * n_sub - delay_steps)
         y = history[i_meas].copy()
@@ -197,15 +205,7 @@ def closed_loop(
         cmd = ctrl.step(y)
         if cmd.holding and not math.isfinite(arrival):
             arrival = k * h
-        if cmd.holding:
-            ff = np.zeros((2 * n_sub + 1, 2))
-        else:
-            tau_nodes = np.minimum(cmd.tau + cmd.tau_rate * offsets, tf)
-            plan_t = reference.torque(tau_nodes)
-            retime = cmd.retime_start + frac[:, None] * (cmd.retime_end - cmd.retime_start)
-            ff = from_common(cmd.inflation * to_common(plan_t + retime))
-        commanded = saturate(ff + cmd.feedback, limit, copts.steering_priority, ff)
-        ctrl.record_torque(simpson @ commanded)
+        commanded = ctrl.torque_profile(n_sub)
         delivered = loop.deliver(k * h, k * h + offsets, commanded.T, s)
         S = plant.advance(s, delivered)
         history[k * n_sub + 1 : (k + 1) * n_sub + 1] = S
@@ -220,6 +220,9 @@ def closed_loop(
         at_limit_steps += int(np.sum(np.any(starts >= (1 - AT_LIMIT_TOL) * limit, axis=0)))
         clipped += int(cmd.saturated)
         k += 1
+        if math.hypot(float(cmd.error[0]), float(cmd.error[1])) > sopts.divergence_distance:
+            diverged = True
+            break
     n = k
     tau_out[n] = ctrl.tau
     sigma_out[n] = ctrl.sigma
@@ -227,7 +230,7 @@ def closed_loop(
     torque_out[n] = torque_out[n - 1] if n > 0 else 0.0
     if not math.isfinite(arrival):
         arrival = math.nan
-    t_out: FloatArray = np.arange(n + 1) * h
+    t_out: FloatArray = np.arange(n + 1, dtype=float) * h
     return _summary(
         "closed_loop",
         reference,
@@ -242,6 +245,7 @@ def closed_loop(
         clipped / max(n, 1),
         max_torque,
         arrival,
+        diverged,
     )
 
 
