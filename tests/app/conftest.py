@@ -147,6 +147,23 @@ def client(server: LiveServer) -> Iterator[httpx.Client]:
         yield c
 
 
+#: figures the service tests measured, printed in the terminal summary of every run
+FIGURES: list[str] = []
+
+
+def report(line: str) -> None:
+    """Keep a measured figure for the terminal summary (and print it for ``-s`` runs)."""
+    FIGURES.append(line)
+    print(line)
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    if FIGURES:
+        terminalreporter.section("service figures (tests/app)")
+        for line in FIGURES:
+            terminalreporter.write_line(line)
+
+
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
         "markers", "load: bounded load and memory checks on a live server (run by make test)"

@@ -17,7 +17,7 @@ from app.schemas.inverse import InverseResponse
 from app.schemas.plan import PlanResponse
 from app.schemas.robot import RobotInfo
 from app.schemas.simulate import SimulateResponse
-from tests.app.conftest import LiveServer, scenario
+from tests.app.conftest import LiveServer, report, scenario
 
 PROBLEM = "application/problem+json"
 
@@ -267,8 +267,8 @@ def test_healthz_is_fast_and_overload_is_503_while_every_worker_is_busy(
         p = problem(r, 503, "overloaded")
         assert r.headers["retry-after"] == "1" and p.retry_after == 1
         assert [f.result().status_code for f in held] == [200] * 4
-    print(
-        f"\nhealthz while all workers busy: median {1e3 * statistics.median(times):.2f} ms, "
+    report(
+        f"healthz while all workers busy: median {1e3 * statistics.median(times):.2f} ms, "
         f"max {1e3 * max(times):.2f} ms; 503 in {1e3 * refused_in:.1f} ms"
     )
     assert statistics.median(times) < 0.05 and max(times) < 0.25

@@ -21,7 +21,7 @@ import httpx
 import numpy as np
 import pytest
 
-from tests.app.conftest import LiveServer, scenario, start_server, stop_server
+from tests.app.conftest import LiveServer, report, scenario, start_server, stop_server
 
 pytestmark = pytest.mark.load
 
@@ -100,8 +100,8 @@ def test_load_mixed_scenarios_only_overload_refusals(load_server: LiveServer) ->
     for t in threads:
         t.join(LOAD_SECONDS + 240)
     wall = time.perf_counter() - t_start
-    print(
-        f"\nload: {LOAD_SECONDS:.0f} s, concurrency {concurrency}, {WORKERS} workers: "
+    report(
+        f"load: {LOAD_SECONDS:.0f} s, concurrency {concurrency}, {WORKERS} workers: "
         f"{dict(statuses)}; {statuses['200'] / wall:.2f} plans/s; latency of 200s "
         f"p50 {_pct(ok_latency, 50):.2f} s, p99 {_pct(ok_latency, 99):.2f} s; "
         f"/healthz p50 {1e3 * _pct(health, 50):.1f} ms, p95 {1e3 * _pct(health, 95):.1f} ms, "
@@ -122,8 +122,9 @@ def test_memory_is_flat_over_1000_sequential_plans(tmp_path: Path) -> None:
                 assert r.status_code == 200, r.text
                 if i in (100, 500, 1000):
                     rss[i] = srv.rss_kib()
-        print(
-            f"\nRSS (service + workers): after 100 plans {rss[100] / 1024:.1f} MiB, after 500 "
+        report(
+            f"memory: RSS (service + workers) after 100 plans {rss[100] / 1024:.1f} MiB, "
+            f"after 500 "
             f"{rss[500] / 1024:.1f} MiB, after 1000 {rss[1000] / 1024:.1f} MiB "
             f"({100 * (rss[1000] / rss[100] - 1):+.2f}%)"
         )

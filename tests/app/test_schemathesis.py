@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.app.conftest import ROOT, LiveServer, start_server, stop_server
+from tests.app.conftest import ROOT, LiveServer, report, start_server, stop_server
 
 CHECKS = (
     "not_a_server_error",
@@ -76,6 +76,8 @@ def test_schemathesis_finds_no_server_error_and_no_nonconformance(
     proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=420)
     tail = proc.stdout[-6000:]
     print(tail)
+    cases = [ln.strip() for ln in proc.stdout.splitlines() if "generated," in ln]
+    report(f"schemathesis: {cases[-1] if cases else '?'} ({MAX_EXAMPLES} examples per phase)")
     assert proc.returncode == 0, tail
     log = fuzz_server.log()
     assert '"level":"error"' not in log, log[-4000:]
