@@ -181,6 +181,7 @@ class TrackingController:
         self.sigma = 1.0
         self.tau_s = 0.0
         self.z = np.zeros(2)
+        self._held = False
         self.estimator = GainEstimator(robot, self.period, options.estimator_forget_time)
         self._pvec = robot.vector()
         self._inv = functions()["inverse_wheel"]
@@ -280,6 +281,12 @@ class TrackingController:
         rho = self.estimator.inflation if opts.adapt else np.ones(2)
         gyro = self.estimator.gyroscopic if opts.adapt else np.zeros(2)
         holding = self.tau >= tf - 1e-12
+        if holding and not self._held:
+            # at rest the kinetic friction the along-track integral compensated while moving
+            # is gone (static friction is a reaction): start the holding phase from z_a = 0
+            self._held = True
+            if opts.reset_on_hold:
+                self.z[0] = 0.0
 
         # speed scale: follow the look-ahead target, rate bounded
         if opts.governor and not holding:

@@ -67,6 +67,8 @@ class ControllerOptions(BaseModel):
     - anti_windup: ``conditional`` freezes the integrators in a period whose command
       saturates; ``back_calculation`` bleeds them at rate k_aw = ``back_calculation_gain``
       towards the saturated command; ``none`` lets them wind up (for comparisons).
+    - reset_on_hold: clear z_a when the reference reaches the goal: the integral has been
+      compensating kinetic friction, which vanishes at rest.
     - steering_priority: when the command exceeds the limit, the differential (steering) part
       is kept first, the common (speed) part clipped, except for a reserve of
       ``saturation_reserve`` x T_max for the speed loop's own correction.
@@ -97,6 +99,7 @@ class ControllerOptions(BaseModel):
     back_calculation_gain: Annotated[float, Field(ge=0.0, le=1e3, allow_inf_nan=False)] = Field(
         default=20.0, description="k_aw of back-calculation [1/s]"
     )
+    reset_on_hold: bool = True
     steering_priority: bool = True
     saturation_reserve: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = Field(
         default=0.3, description="share of T_max kept for the speed loop's correction [-]"

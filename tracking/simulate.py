@@ -53,7 +53,11 @@ class RunResult:
     states: (N, 5) tracked (x, y, psi, V, omega); torques: (N, 2) applied motor torques at
     ``t`` [N m]; cross_track, along_track [m], heading_error [rad]: (N,) against the planned
     path (definitions in :mod:`tracking.metrics`); tau: (N,) reference plan time (closed loop;
-    equal to ``t`` clipped to t_f in open loop) [s]; final_error: |p(t_end) - p_goal| at
+    equal to ``t`` clipped to t_f in open loop) [s]; speed_scale: (N,) the governor's sigma
+    [-]; inflation: (N, 2) the estimated torque inflation (rho_c, rho_d) [-];
+    controller_error: (N, 7) the error state the controller fed back, in
+    :data:`tracking.lqr.STATE_NAMES` order (e_a against the schedule, capped; NaN in open
+    loop); final_error: |p(t_end) - p_goal| at
     t_end = t_f + settle_time [m]; max_cross_track_error, rms_cross_track_error [m] over the
     run; saturation_share: share of the run's time with a motor at its torque limit [-];
     clipped_share: share of controller periods whose command was clipped by the
@@ -70,6 +74,7 @@ class RunResult:
     tau: FloatArray
     speed_scale: FloatArray
     inflation: FloatArray
+    controller_error: FloatArray
     cross_track: FloatArray
     along_track: FloatArray
     heading_error: FloatArray
@@ -104,6 +109,7 @@ def _summary(
     tau: FloatArray,
     speed_scale: FloatArray,
     inflation: FloatArray,
+    controller_error: FloatArray,
     limit: float,
     at_limit_share: float,
     clipped_share: float,
@@ -123,6 +129,7 @@ def _summary(
         tau=tau,
         speed_scale=speed_scale,
         inflation=inflation,
+        controller_error=controller_error,
         cross_track=err.cross_track,
         along_track=err.along_track,
         heading_error=err.heading,
@@ -188,6 +195,7 @@ def closed_loop(
     tau_out = np.empty(max_periods + 1)
     sigma_out = np.ones(max_periods + 1)
     rho_out = np.ones((max_periods + 1, 2))
+    err_out = np.zeros((max_periods + 1, 7))
     torque_out = np.zeros((max_periods + 1, 2))
     states_out[0] = s
     offsets: FloatArray = np.arange(2 * n_sub + 1, dtype=float) * (hp / 2)
@@ -214,6 +222,7 @@ def closed_loop(
         tau_out[k] = cmd.tau
         sigma_out[k] = cmd.sigma
         rho_out[k] = cmd.inflation
+        err_out[k] = cmd.error
         torque_out[k] = delivered[:, 0]
         starts = np.abs(delivered[:, 0:-1:2])  # the torque at each substep's start
         max_torque = max(max_torque, float(np.max(np.abs(delivered))))
@@ -227,6 +236,7 @@ def closed_loop(
     tau_out[n] = ctrl.tau
     sigma_out[n] = ctrl.sigma
     rho_out[n] = rho_out[n - 1] if n > 0 else 1.0
+    err_out[n] = err_out[n - 1] if n > 0 else 0.0
     torque_out[n] = torque_out[n - 1] if n > 0 else 0.0
     if not math.isfinite(arrival):
         arrival = math.nan
@@ -240,6 +250,7 @@ def closed_loop(
         tau_out[: n + 1],
         sigma_out[: n + 1],
         rho_out[: n + 1],
+        err_out[: n + 1],
         limit,
         at_limit_steps / max(n * n_sub, 1),
         clipped / max(n, 1),
@@ -284,6 +295,7 @@ def open_loop(
         np.minimum(t_all, tf),
         np.ones(t_all.size),
         np.ones((t_all.size, 2)),
+        np.full((t_all.size, 7), np.nan),
         torque_limit,
         share * tf / (tf + settle_time),
         0.0,

@@ -1,0 +1,87 @@
+"""The numbers of issue 6 (closed-loop tracking, the paper's Fig. 3), on every scenario.
+
+- Nominal plant, ideal torque loop: the closed-loop path within 2 mm of the plan at every
+  sample. The comparison is time-indexed (the robot's position at t against the plan's at
+  t), which is stronger than a path distance. Where the plan itself is not kinematically
+  consistent to 2 mm (its positions disagree with the integral of its own V (cos psi,
+  sin psi) by more than that within half a second, see
+  :func:`tracking.kinematic_inconsistency`), no physical robot can follow the samples to
+  2 mm; the bound there is the plan's own inconsistency, and the test says so.
+- Plant +20 % platform mass, +20 % platform inertia, wheel radius -3 %: the open-loop error
+  at the goal is reported (and large), the closed-loop final error <= 2 cm, the largest
+  cross-track error <= 5 cm, and the torques never beyond the limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.tracking.conftest import SCENARIOS, Planned
+from tracking import Comparison, RunResult, kinematic_inconsistency
+
+NOMINAL_BOUND = 2e-3  # m
+FINAL_BOUND = 0.02  # m
+CROSS_TRACK_BOUND = 0.05  # m
+OPEN_LOOP_LARGE = 0.10  # m
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_nominal_within_2mm_of_plan(
+    name: str, planned: dict[str, Planned], nominal_runs: dict[str, RunResult]
+) -> None:
+    p, run = planned[name], nominal_runs[name]
+    tf = p.reference.duration
+    inside = run.t <= tf + 1e-9
+    ref = p.reference.state(run.t[inside])
+    dev = np.hypot(*(run.states[inside, :2] - ref[:, :2]).T)
+    worst = float(np.max(dev))
+    own = kinematic_inconsistency(p.reference, 0.5)
+    bound = max(NOMINAL_BOUND, own)
+    print(
+        f"{name}: nominal max |p(t) - p_plan(t)| = {worst * 1e3:.3f} mm, max cross-track "
+        f"{run.max_cross_track_error * 1e3:.3f} mm, final {run.final_error * 1e3:.4f} mm; "
+        f"plan's own kinematic inconsistency (0.5 s) {own * 1e3:.3f} mm"
+    )
+    assert worst <= bound, (name, worst, own)
+    assert run.max_cross_track_error <= bound
+    # and the robot keeps to the plan's timing: the reference was never re-timed noticeably
+    assert abs(run.arrival_time - tf) <= 0.05
+    assert run.final_error <= 1e-3
+    assert not run.diverged
+
+
+def test_nominal_bound_is_the_issues_where_the_plan_allows(
+    planned: dict[str, Planned], nominal_runs: dict[str, RunResult]
+) -> None:
+    """The 2 mm of the issue holds outright on every plan that is itself consistent to it."""
+    consistent = [n for n in SCENARIOS if kinematic_inconsistency(planned[n].reference) <= 2e-3]
+    assert len(consistent) >= 4, consistent
+    for name in consistent:
+        assert nominal_runs[name].max_cross_track_error <= NOMINAL_BOUND, name
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_wrong_model_open_loop_is_off_and_closed_loop_holds(
+    name: str, planned: dict[str, Planned], perturbed_runs: dict[str, Comparison]
+) -> None:
+    p, c = planned[name], perturbed_runs[name]
+    cl, ol = c.closed_loop, c.open_loop
+    limit = p.torque_limit
+    print(
+        f"{name}: open loop final {ol.final_error * 1e3:.1f} mm (max cross-track "
+        f"{ol.max_cross_track_error * 1e3:.1f} mm); closed loop final "
+        f"{cl.final_error * 1e3:.3f} mm, max cross-track {cl.max_cross_track_error * 1e3:.3f} "
+        f"mm, rms {cl.rms_cross_track_error * 1e3:.3f} mm, arrival +"
+        f"{cl.arrival_time - p.reference.duration:.2f} s, max |T| {cl.max_torque:.4f} / "
+        f"{limit} N m, at the limit {cl.saturation_share:.1%}"
+    )
+    assert ol.final_error > OPEN_LOOP_LARGE
+    assert cl.final_error <= FINAL_BOUND
+    assert cl.max_cross_track_error <= CROSS_TRACK_BOUND
+    assert cl.max_torque <= limit * (1.0 + 1e-12)
+    assert np.all(np.abs(cl.torques) <= limit * (1.0 + 1e-12))
+    assert not cl.diverged
+    # the controller found the plant heavier and slowed the reference down
+    assert cl.arrival_time > p.reference.duration
+    assert np.min(cl.speed_scale) < 0.99
