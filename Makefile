@@ -26,7 +26,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 
 typecheck: $(STAMP)
-	$(VENV)/bin/mypy model planners app
+	$(VENV)/bin/mypy model planners app tracking
 
 pytest: $(STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS)
