@@ -1,0 +1,177 @@
+"""Tracking benchmark: the figures of issue 6 (closed-loop tracking) per scenario.
+
+Run from the repository root:
+
+    PYTHONPATH=. .venv/bin/python bench/tracking_bench.py [--scenarios NAME ...] [--noise]
+
+For every scenario of ``examples/scenarios/`` (planned once with the default planner):
+
+A. nominal plant, ideal torque loop, default controller (100 Hz, RK4 plant at 1 kHz): the
+   largest distance between the robot and the plan at the same time, the largest and RMS
+   cross-track error, the final error, and the plan's own kinematic inconsistency
+   (:func:`tracking.kinematic_inconsistency`, 0.5 s windows), the floor for any controller;
+B. plant +20 % platform mass, +20 % platform inertia, wheel radius -3 %: open loop (plan
+   torques through ``model.direct.simulate``) and closed loop, final and cross-track errors,
+   arrival delay, lowest speed scale, largest |T| and the share of time at the limit;
+C. rolling resistance C_rr = 0.03 (v_s = 1 mm/s) the plan does not know, closed loop with and
+   without integral action: final error and the steady along-track lag in the cruise;
+D. (``--noise``) B again with 1 mm position noise (seed 0) and a 10 ms measurement delay.
+
+The PASS/FAIL lines are the bounds of the issue (the nominal bound is 2 mm or the plan's own
+inconsistency where that is larger).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from planners import PlanProblem, plan
+from tracking import (
+    ControllerOptions,
+    PlantPerturbation,
+    Reference,
+    SimulationOptions,
+    closed_loop,
+    compute_gains,
+    kinematic_inconsistency,
+    track,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "examples" / "scenarios"
+PERTURBED = PlantPerturbation(
+    platform_mass_scale=1.2, platform_inertia_scale=1.2, wheel_radius_scale=0.97
+)
+ROLLING = PlantPerturbation(rolling_resistance=0.03, rolling_smoothing_speed=1e-3)
+
+
+def _request(name: str) -> dict[str, Any]:
+    with (SCENARIOS / f"{name}.json").open(encoding="utf-8") as f:
+        body: dict[str, Any] = json.load(f)["request"]
+    return body
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--scenarios", nargs="*", help="subset of scenario names")
+    ap.add_argument("--noise", action="store_true", help="also run section D")
+    args = ap.parse_args(argv)
+    names = args.scenarios or sorted(p.stem for p in SCENARIOS.glob("*.json"))
+    t_start = time.perf_counter()
+    print(
+        f"tracking bench {dt.datetime.now().isoformat(timespec='seconds')} | python "
+        f"{platform.python_version()} casadi {ca.__version__} | {platform.machine()} | load "
+        f"average {os.getloadavg()[0]:.2f}"
+    )
+    fails: list[str] = []
+    planned = {}
+    for name in names:
+        problem = PlanProblem.from_request(_request(name))
+        result = plan(problem)
+        if not result.status.ok:
+            print(f"{name}: plan {result.status}: {result.message}")
+            fails.append(f"{name} plan")
+            continue
+        planned[name] = (problem, result, Reference.from_plan(result))
+
+    print("\n== A. nominal plant, ideal torque loop")
+    print(
+        f"{'scenario':17s} {'dur s':>7s} {'max|p-p_plan| mm':>16s} {'max ct mm':>9s} "
+        f"{'rms ct mm':>9s} {'final mm':>9s} {'plan incons. mm':>15s} {'run s':>6s}"
+    )
+    opts = ControllerOptions()
+    for name, (problem, _, ref) in planned.items():
+        t0 = time.perf_counter()
+        g = compute_gains(ref, problem.robot, problem.limits.motor_torque, opts)
+        run = closed_loop(ref, g, problem.robot, problem.robot, opts)
+        inside = run.t <= ref.duration + 1e-9
+        dev = float(np.max(np.hypot(*(run.states[inside, :2] - ref.state(run.t[inside])[:, :2]).T)))
+        own = kinematic_inconsistency(ref)
+        print(
+            f"{name:17s} {ref.duration:7.3f} {dev * 1e3:16.3f} "
+            f"{run.max_cross_track_error * 1e3:9.3f} {run.rms_cross_track_error * 1e3:9.3f} "
+            f"{run.final_error * 1e3:9.4f} {own * 1e3:15.3f} {time.perf_counter() - t0:6.1f}"
+        )
+        if dev > max(2e-3, own):
+            fails.append(f"{name} nominal {dev * 1e3:.3f} mm")
+        elif dev > 2e-3:
+            print(f"  {name}: above 2 mm, within the plan's own inconsistency")
+
+    def wrong_model(section: str, sim: SimulationOptions) -> None:
+        print(f"\n== {section}: plant +20 % m1, +20 % J1, r -3 %")
+        print(
+            f"{'scenario':17s} {'OL final m':>10s} {'OL ct m':>8s} {'CL final mm':>11s} "
+            f"{'CL max ct mm':>12s} {'CL rms ct mm':>12s} {'late s':>6s} {'min sigma':>9s} "
+            f"{'max|T| N m':>10s} {'T_max':>5s} {'at lim':>6s} {'run s':>6s}"
+        )
+        for name, (problem, result, ref) in planned.items():
+            t0 = time.perf_counter()
+            limit = problem.limits.motor_torque
+            c = track(result, problem.robot, limit, PERTURBED, simulation=sim)
+            cl, ol = c.closed_loop, c.open_loop
+            print(
+                f"{name:17s} {ol.final_error:10.3f} {ol.max_cross_track_error:8.3f} "
+                f"{cl.final_error * 1e3:11.3f} {cl.max_cross_track_error * 1e3:12.3f} "
+                f"{cl.rms_cross_track_error * 1e3:12.3f} {cl.arrival_time - ref.duration:6.2f} "
+                f"{np.min(cl.speed_scale):9.3f} {cl.max_torque:10.4f} {limit:5.2f} "
+                f"{cl.saturation_share:6.1%} {time.perf_counter() - t0:6.1f}"
+            )
+            ok = (
+                cl.final_error <= 0.02
+                and cl.max_cross_track_error <= 0.05
+                and cl.max_torque <= limit * (1 + 1e-12)
+                and ol.final_error > 0.1
+            )
+            if not ok:
+                fails.append(f"{name} {section}")
+
+    wrong_model("B", SimulationOptions())
+
+    print("\n== C. rolling resistance C_rr = 0.03 unknown to the plan")
+    print(
+        f"{'scenario':17s} {'OL final m':>10s} {'I final mm':>10s} {'I lag mm':>9s} "
+        f"{'P final mm':>10s} {'P lag mm':>9s}"
+    )
+    for name, (problem, result, ref) in planned.items():
+        if name not in ("straight-10m", "square-4m", "warehouse-aisles", "slalom-10"):
+            continue
+        limit = problem.limits.motor_torque
+        out = {}
+        for integral in (True, False):
+            c = track(result, problem.robot, limit, ROLLING, ControllerOptions(integral=integral))
+            run = c.closed_loop
+            mid = (run.t > ref.duration / 3) & (run.t < 2 * ref.duration / 3)
+            out[integral] = (run.final_error, float(np.median(run.controller_error[mid, 0])))
+            ol = c.open_loop.final_error
+        (fi, li), (fp, lp) = out[True], out[False]
+        print(
+            f"{name:17s} {ol:10.3f} {fi * 1e3:10.4f} {li * 1e3:9.3f} {fp * 1e3:10.4f} "
+            f"{lp * 1e3:9.3f}"
+        )
+        if fi > 0.01 or not fp > fi:
+            fails.append(f"{name} rolling")
+
+    if args.noise:
+        wrong_model(
+            "D (1 mm noise, 10 ms delay)",
+            SimulationOptions(position_noise=1e-3, measurement_delay=0.01),
+        )
+
+    print(f"\n{'PASS' if not fails else 'FAIL'} issue 6 bounds" + (f": {fails}" if fails else ""))
+    print(f"total bench time {time.perf_counter() - t_start:.0f} s")
+    return 0 if not fails else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
