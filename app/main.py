@@ -16,7 +16,17 @@ from fastapi.staticfiles import StaticFiles
 
 from app.api.openapi import build_openapi
 from app.api.problems import install_handlers
-from app.api.routes import health, inverse, page, plan, robot, scenarios, simulate, testing
+from app.api.routes import (
+    health,
+    inverse,
+    page,
+    plan,
+    robot,
+    scenarios,
+    simulate,
+    testing,
+    track,
+)
 from app.core.config import Settings, get_settings
 from app.core.logging import configure_logging
 from app.core.metrics import Metrics
@@ -104,7 +114,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.metrics = Metrics()
     install_handlers(app)
-    for module in (plan, simulate, inverse, robot, scenarios, health, page):
+    for module in (plan, simulate, inverse, track, robot, scenarios, health, page):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=page.STATIC_DIR), name="static")
     if settings.enable_test_tasks:

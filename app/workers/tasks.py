@@ -43,6 +43,12 @@ def _inverse(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dic
     return run_inverse(payload, time_limit, config)
 
 
+def _track(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
+    from app.services.track import run_track
+
+    return run_track(payload, time_limit, config)
+
+
 def _sleep(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
     """Test task: hold the worker for ``payload`` seconds."""
     seconds = float(payload)
@@ -60,7 +66,12 @@ def _crash(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[
     os._exit(3)
 
 
-TASKS: dict[str, TaskFn] = {"plan": _plan, "simulate": _simulate, "inverse": _inverse}
+TASKS: dict[str, TaskFn] = {
+    "plan": _plan,
+    "simulate": _simulate,
+    "inverse": _inverse,
+    "track": _track,
+}
 TEST_TASKS: dict[str, TaskFn] = {"sleep": _sleep, "crash": _crash}
 
 

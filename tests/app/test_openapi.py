@@ -17,6 +17,7 @@ OPERATIONS = {
     ("post", "/plan"): "plan_unversioned",
     ("post", "/v1/simulate"): "simulate",
     ("post", "/v1/inverse-dynamics"): "inverse_dynamics",
+    ("post", "/v1/track"): "track",
     ("get", "/v1/robot"): "get_robot",
     ("get", "/v1/scenarios"): "list_scenarios",
     ("get", "/healthz"): "healthz",
@@ -51,7 +52,7 @@ def test_operation_ids_are_stable(doc: dict[str, Any]) -> None:
 
 
 def test_errors_are_problems_and_503_has_retry_after(doc: dict[str, Any]) -> None:
-    for path in ("/v1/plan", "/plan", "/v1/simulate", "/v1/inverse-dynamics"):
+    for path in ("/v1/plan", "/plan", "/v1/simulate", "/v1/inverse-dynamics", "/v1/track"):
         responses = doc["paths"][path]["post"]["responses"]
         assert {"200", "413", "422", "500", "503"} <= set(responses)
         for status in ("413", "422", "500", "503"):

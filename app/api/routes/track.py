@@ -1,0 +1,32 @@
+"""``POST /v1/track``: closed-loop tracking of a plan on a perturbed plant (issue 6)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from starlette.responses import Response
+
+from app.api.deps import RuntimeDep
+from app.api.responses import WORKER_ERRORS
+from app.schemas.track import TrackRequest, TrackResponse
+from app.services.dispatch import run_task
+from app.services.track import build_track_task
+
+router = APIRouter(tags=["track"])
+
+
+@router.post(
+    "/v1/track",
+    operation_id="track",
+    response_model=None,
+    responses={200: {"model": TrackResponse, "description": "both runs"}, **WORKER_ERRORS},
+    summary="Closed-loop tracking of a plan on a plant that differs from the model",
+)
+async def track(body: TrackRequest, rt: RuntimeDep) -> Response:
+    """Plan (given a plan_request) or take a plan, then run it on the perturbed plant twice:
+    open loop (the torque references alone) and closed loop (feed-forward plus time-varying
+    LQR feedback with integral action, torque saturation and a time governor)."""
+    task = build_track_task(body, rt.settings.max_samples)
+    limit = rt.settings.capped_time_limit(
+        body.plan_request.time_limit if body.plan_request is not None else None
+    )
+    return await run_task(rt.pool, rt.settings, "track", task, limit)

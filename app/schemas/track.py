@@ -1,0 +1,281 @@
+"""``POST /v1/track``: closed-loop tracking of a plan on a plant that is not the model.
+
+In: a ``plan_request`` (the body of ``POST /v1/plan``, planned first) or a ``plan`` (the body
+of a ``POST /v1/plan`` response, with the planning ``robot`` and ``motor_torque``), a ``plant``
+perturbation, ``controller`` and ``simulation`` options. Out: ``closed_loop`` and
+``open_loop`` runs on the same plant, and the feedback gains on request. See
+``docs/tracking.md``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from app.schemas.common import MAX_ARRAY, Floats, PairColumns, RequestModel, ResponseModel
+from app.schemas.plan import PlanRequest
+from app.schemas.robot import RobotOverride
+
+_Column = Annotated[
+    list[Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]],
+    Field(min_length=2, max_length=MAX_ARRAY),
+]
+
+
+class _PlanPart(BaseModel):
+    """Part of a plan response: fields other than the ones listed are ignored, so that a
+    ``POST /v1/plan`` response can be sent back as it is."""
+
+    model_config = ConfigDict(extra="ignore", allow_inf_nan=False, frozen=True, strict=True)
+
+
+class PlanTrajectoryIn(_PlanPart):
+    """The plan's samples (``trajectory`` of a plan response); every column aligned with t."""
+
+    t: _Column = Field(description="strictly increasing from 0 [s]")
+    x: _Column = Field(description="[m]")
+    y: _Column = Field(description="[m]")
+    heading: _Column = Field(description="[rad]")
+    v: _Column = Field(description="[m/s]")
+    omega: _Column = Field(description="[rad/s]")
+    acceleration: _Column = Field(description="[m/s^2]")
+    angular_acceleration: _Column = Field(description="[rad/s^2]")
+
+    @model_validator(mode="after")
+    def _check(self) -> PlanTrajectoryIn:
+        n = len(self.t)
+        names = ("x", "y", "heading", "v", "omega", "acceleration", "angular_acceleration")
+        if any(len(getattr(self, k)) != n for k in names):
+            raise ValueError("every trajectory column must have the length of t")
+        if self.t[0] != 0.0 or any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
+            raise ValueError("trajectory.t must start at 0 and be strictly increasing")
+        return self
+
+
+class PlanTorquesIn(_PlanPart):
+    """The plan's motor torque references (``torques`` of a plan response) [N m]."""
+
+    t: _Column = Field(description="strictly increasing [s]")
+    left: _Column = Field(description="[N m]")
+    right: _Column = Field(description="[N m]")
+
+    @model_validator(mode="after")
+    def _check(self) -> PlanTorquesIn:
+        if not (len(self.t) == len(self.left) == len(self.right)):
+            raise ValueError("torques.t, left and right must have the same length")
+        if any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
+            raise ValueError("torques.t must be strictly increasing")
+        return self
+
+
+class PlanIn(_PlanPart):
+    """A plan to track: the ``trajectory`` and ``torques`` of a ``POST /v1/plan`` response
+    (other fields ignored)."""
+
+    trajectory: PlanTrajectoryIn
+    torques: PlanTorquesIn
+
+
+class PlantIn(RequestModel):
+    """How the simulated robot differs from the planning model; identity by default."""
+
+    platform_mass_scale: float = Field(
+        default=1.0, gt=0.0, le=10.0, allow_inf_nan=False, description="m1 factor [-]"
+    )
+    platform_inertia_scale: float = Field(
+        default=1.0, gt=0.0, le=10.0, allow_inf_nan=False, description="J1 factor [-]"
+    )
+    wheel_radius_scale: float = Field(
+        default=1.0, ge=0.5, le=2.0, allow_inf_nan=False, description="r factor [-]"
+    )
+    half_track_scale: float = Field(
+        default=1.0, ge=0.5, le=2.0, allow_inf_nan=False, description="l factor [-]"
+    )
+    com_offset_shift: float = Field(
+        default=0.0, ge=-1.0, le=1.0, allow_inf_nan=False, description="added to a [m]"
+    )
+    rolling_resistance: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=0.5,
+        allow_inf_nan=False,
+        description="C_rr of the plant [-]; default: the planning model's",
+    )
+    rolling_smoothing_speed: float | None = Field(
+        default=None,
+        ge=1e-3,
+        le=1.0,
+        allow_inf_nan=False,
+        description="v_s of the plant [m/s]; default: the planning model's",
+    )
+
+
+class WeightsIn(RequestModel):
+    """LQR weights by Bryson's rule: the error each state may reach [SI units]."""
+
+    along_track: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
+    cross_track: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
+    heading: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
+    speed: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
+    yaw_rate: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
+    along_track_integral: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
+    cross_track_integral: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
+    torque_share: float | None = Field(
+        default=None, ge=1e-3, le=10.0, allow_inf_nan=False, description="of T_max [-]"
+    )
+    terminal_scale: float | None = Field(default=None, ge=0.0, le=1e3, allow_inf_nan=False)
+
+
+class ControllerIn(RequestModel):
+    """Controller options (docs/tracking.md); defaults are the tested configuration."""
+
+    rate: float = Field(default=100.0, ge=10.0, le=1000.0, allow_inf_nan=False, description="[Hz]")
+    integral: bool = Field(default=True, description="integral action on e_a and e_c")
+    anti_windup: Literal["conditional", "back_calculation", "none"] = "conditional"
+    governor: bool = Field(
+        default=True, description="re-time the reference; false: time-indexed (tau = t)"
+    )
+    adapt: bool = Field(default=True, description="estimate the plant's torque gain online")
+    steering_priority: bool = True
+    weights: WeightsIn | None = None
+
+
+class SimulationIn(RequestModel):
+    """Closed-loop simulation options; the torque loop is ideal (the SRM drive cannot be
+    co-simulated period by period yet)."""
+
+    plant_step: float = Field(
+        default=1e-3, ge=1e-4, le=0.01, allow_inf_nan=False, description="RK4 step [s]"
+    )
+    settle_time: float = Field(
+        default=2.0,
+        ge=0.0,
+        le=30.0,
+        allow_inf_nan=False,
+        description="run past the (re-timed) end of the plan; the final error is then [s]",
+    )
+    position_noise: float = Field(
+        default=0.0, ge=0.0, le=0.1, allow_inf_nan=False, description="std on x, y [m]"
+    )
+    measurement_delay: float = Field(
+        default=0.0, ge=0.0, le=0.2, allow_inf_nan=False, description="[s]"
+    )
+    seed: int = Field(default=0, ge=0, le=2**31 - 1, description="noise generator seed")
+
+
+class TrackRequest(RequestModel):
+    """A plan (or a planning request) and the plant, controller and simulation to run it on."""
+
+    plan_request: PlanRequest | None = Field(
+        default=None, description="the body of POST /v1/plan: planned first, then tracked"
+    )
+    plan: PlanIn | None = Field(
+        default=None, description="a POST /v1/plan response (trajectory and torques are used)"
+    )
+    robot: RobotOverride | None = Field(
+        default=None,
+        description="with plan: the planning robot (partial override of the default); with "
+        "plan_request its own robot is used",
+    )
+    motor_torque: float | None = Field(
+        default=None,
+        ge=1e-4,
+        le=1e3,
+        allow_inf_nan=False,
+        description="with plan: the plan's motor torque limit T_max [N m] (required)",
+    )
+    plant: PlantIn = Field(default_factory=PlantIn)
+    controller: ControllerIn = Field(default_factory=ControllerIn)
+    simulation: SimulationIn = Field(default_factory=SimulationIn)
+    gains: bool = Field(default=False, description="also return the feedback gains")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> TrackRequest:
+        if (self.plan_request is None) == (self.plan is None):
+            raise ValueError("give exactly one of plan_request and plan")
+        if self.plan is not None and self.motor_torque is None:
+            raise ValueError("a plan needs its motor_torque limit")
+        if self.plan_request is not None and (
+            self.robot is not None or self.motor_torque is not None
+        ):
+            raise ValueError("with plan_request, robot and motor_torque come from it")
+        return self
+
+
+class RunOut(ResponseModel):
+    """One run on the plant; columns aligned with ``t`` (the controller's grid)."""
+
+    t: Floats = Field(description="[s]")
+    x: Floats = Field(description="[m]")
+    y: Floats = Field(description="[m]")
+    heading: Floats = Field(description="[rad]")
+    v: Floats = Field(description="[m/s]")
+    omega: Floats = Field(description="[rad/s]")
+    torque: PairColumns = Field(description="applied motor torques [N m]")
+    cross_track_error: Floats = Field(
+        description="signed distance to the planned path, + to the left [m]"
+    )
+    along_track_error: Floats = Field(
+        description="arc length of the projection minus the plan's at the same time [m]"
+    )
+    heading_error: Floats = Field(description="[rad]")
+    speed_scale: Floats = Field(description="the governor's sigma (1: the plan's timing) [-]")
+    final_error: float = Field(description="distance from the goal at the end of the run [m]")
+    max_cross_track_error: float = Field(description="[m]")
+    rms_cross_track_error: float = Field(description="[m]")
+    saturation_share: float = Field(description="share of time with a motor at its limit [-]")
+    clipped_share: float = Field(description="share of periods whose command was clipped [-]")
+    max_torque: float = Field(description="largest |T| applied [N m]")
+    arrival_time: float | None = Field(
+        description="when the (re-timed) reference reached the plan's end [s]"
+    )
+    final_heading_error: float = Field(description="[rad]")
+    final_speed: float = Field(description="[m/s]")
+    diverged: bool = Field(description="stopped early: the position error exceeded 5 m")
+
+
+class GainsOut(ResponseModel):
+    """Feedback gains u = -K(tau) e along the plan, for an on-board controller."""
+
+    t: Floats = Field(description="plan times tau_k of the controller grid [s]")
+    period: float = Field(description="controller period [s]")
+    torque_limit: float = Field(description="T_max [N m]")
+    state_names: list[str] = Field(description="the error state e, in column order")
+    left: Annotated[list[Floats], Field(max_length=7)] = Field(
+        description="left motor: one column per state, aligned with t [N m per unit]"
+    )
+    right: Annotated[list[Floats], Field(max_length=7)] = Field(
+        description="right motor: one column per state, aligned with t [N m per unit]"
+    )
+    holding_left: Annotated[list[float], Field(max_length=7)] = Field(
+        description="left row of the gain once tau >= t_f"
+    )
+    holding_right: Annotated[list[float], Field(max_length=7)] = Field(
+        description="right row of the gain once tau >= t_f"
+    )
+
+
+class TrackTimingOut(ResponseModel):
+    """Where the worker spent its time [s]."""
+
+    plan_seconds: float = Field(description="planning (0 when a plan was given) [s]")
+    gains_seconds: float = Field(description="linearisation and Riccati recursion [s]")
+    closed_loop_seconds: float = Field(description="[s]")
+    open_loop_seconds: float = Field(description="[s]")
+
+
+class TrackResponse(ResponseModel):
+    """Closed and open loop of the plan on the same plant."""
+
+    plan_duration: float = Field(description="t_f of the plan [s]")
+    torque_limit: float = Field(description="T_max the torques are saturated at [N m]")
+    plant: dict[str, float] = Field(description="the simulated robot's parameters (SI units)")
+    closed_loop: RunOut
+    open_loop: RunOut
+    gains: GainsOut | None = Field(description="null unless the request asked for gains")
+    timing: TrackTimingOut
+    warnings: list[str]
+
+
+__all__ = ["TrackRequest", "TrackResponse"]

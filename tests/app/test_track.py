@@ -1,0 +1,88 @@
+"""``POST /v1/track`` on the live server: the issue's wrong-model plant, a plan sent back, and
+the validation of the request."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import httpx
+import pytest
+
+from app.schemas.common import Problem
+from app.schemas.track import TrackResponse
+from tests.app.conftest import report, scenario
+
+PROBLEM = "application/problem+json"
+WRONG_MODEL = {
+    "platform_mass_scale": 1.2,
+    "platform_inertia_scale": 1.2,
+    "wheel_radius_scale": 0.97,
+}
+
+
+def _problem(r: httpx.Response, status: int, code: str) -> Problem:
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"] == PROBLEM
+    p = Problem.model_validate(r.json())
+    assert p.code == code and "Traceback" not in r.text
+    return p
+
+
+def test_track_plan_request_on_the_wrong_model(client: httpx.Client) -> None:
+    body = {
+        "plan_request": {**scenario("square-4m"), "currents": False},
+        "plant": WRONG_MODEL,
+        "gains": True,
+    }
+    r = client.post("/v1/track", json=body)
+    assert r.status_code == 200, r.text
+    out = TrackResponse.model_validate(r.json())
+    cl, ol = out.closed_loop, out.open_loop
+    report(
+        f"POST /v1/track square-4m, wrong model: open loop final {ol.final_error:.3f} m, closed "
+        f"loop final {cl.final_error * 1e3:.3f} mm, max cross-track "
+        f"{cl.max_cross_track_error * 1e3:.2f} mm"
+    )
+    assert ol.final_error > 0.1
+    assert cl.final_error <= 0.02 and cl.max_cross_track_error <= 0.05
+    assert cl.max_torque <= out.torque_limit * (1 + 1e-9)
+    assert max(map(abs, cl.torque.left + cl.torque.right)) <= out.torque_limit * (1 + 1e-9)
+    n = len(cl.t)
+    assert n == len(cl.x) == len(cl.cross_track_error) == len(cl.torque.left) == len(cl.speed_scale)
+    assert cl.arrival_time is not None and cl.arrival_time > out.plan_duration
+    assert out.plant["platform_mass"] == pytest.approx(48.0)
+    g = out.gains
+    assert g is not None and g.state_names[:2] == ["e_a", "e_c"]
+    assert len(g.left) == len(g.right) == 7 and all(len(c) == len(g.t) for c in g.left)
+    assert g.holding_left[1] == 0.0 and g.period == pytest.approx(0.01)
+    assert "worker;dur=" in r.headers["server-timing"]
+
+
+def test_track_a_plan_response_sent_back(client: httpx.Client) -> None:
+    r = client.post("/v1/plan", json={**scenario("straight-10m"), "currents": False})
+    assert r.status_code == 200, r.text
+    plan: dict[str, Any] = r.json()
+    body = {"plan": plan, "motor_torque": 0.6, "plant": {"rolling_resistance": 0.03}}
+    r = client.post("/v1/track", json=body)
+    assert r.status_code == 200, r.text
+    out = TrackResponse.model_validate(r.json())
+    assert out.gains is None
+    assert out.plan_duration == pytest.approx(plan["duration"])
+    assert out.open_loop.final_error > 1.0  # rolling resistance stops it metres short
+    assert out.closed_loop.final_error <= 0.01
+
+
+def test_track_validation(client: httpx.Client) -> None:
+    sq = {**scenario("square-4m"), "currents": False}
+    p = _problem(client.post("/v1/track", json={"plant": WRONG_MODEL}), 422, "validation_error")
+    assert "exactly one" in (p.errors or [])[0].message
+    r = client.post("/v1/plan", json={**scenario("straight-10m"), "currents": False})
+    plan = r.json()
+    p = _problem(client.post("/v1/track", json={"plan": plan}), 422, "validation_error")
+    assert "motor_torque" in (p.errors or [])[0].message
+    body = {"plan_request": sq, "plant": {"platform_mass_scale": 0}}
+    p = _problem(client.post("/v1/track", json=body), 422, "validation_error")
+    assert [e.field for e in p.errors or []] == ["plant.platform_mass_scale"]
+    body = {"plan_request": sq, "controller": {"rate": 5}}
+    p = _problem(client.post("/v1/track", json=body), 422, "validation_error")
+    assert [e.field for e in p.errors or []] == ["controller.rate"]
