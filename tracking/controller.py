@@ -20,41 +20,54 @@ re-timed reference, h the controller period, T_max the motor torque limit. Per p
        T_ff = T_plan(tau) + ID(s_r(sigma), acc_r(sigma, sigmadot)) - ID(s_r(1), acc_r(1, 0)),
 
    ID the model's inverse dynamics (``model.dynamics.functions()['inverse_wheel']``, motor
-   side); for the dissipation-free model this is sigma^2 T_plan + sigmadot T_sigma. Its common
-   and differential parts c = (T_L + T_R)/2, d = (T_R - T_L)/2 are then multiplied by the
-   estimated torque inflation rho = (rho_c, rho_d) of the plant (:mod:`tracking.estimator`;
-   certainty equivalence: the plant needs rho times the model's torque for the same motion).
-4. **Feedback** u_k = -K(tau_k) [e_k; z_k] (:mod:`tracking.lqr`), held over the period.
+   side); for the dissipation-free model this is sigma^2 T_plan + sigmadot T_sigma. Minus the
+   torque that cancels the estimated extra gyroscopic accelerations (c_V omega_r^2,
+   c_omega V_r omega_r), its common and differential parts c = (T_L + T_R)/2,
+   d = (T_R - T_L)/2 are then multiplied by the estimated torque inflation rho = (rho_c, rho_d)
+   (:mod:`tracking.estimator`; certainty equivalence: the plant needs rho times the model's
+   torque for the same motion).
+4. **Feedback** u_k = -K(tau_k) [e_k; z_k] (:mod:`tracking.lqr`), held over the period; e_a
+   is measured against the schedule point tau_s (below) and capped, the other errors at tau.
 5. **Command** to the torque loop over the period: sat(T_ff(tau(t)) + u_k) with
    tau(t) = tau_k + taudot_k (t - t_k), the plan torque linearly interpolated at tau(t) and the
-   re-timing term linearly between the period's ends; sat at +-T_max (:func:`saturate`).
+   re-timing term linearly between the period's ends; sat at +-T_max (:func:`saturate`, with
+   steering priority and a reserve for large speed corrections).
 6. **Anti-windup**: conditional integration (z frozen in a period whose command saturates) or
    back-calculation (dz/dt = e_p - k_aw K_z^+ (T_sat - T_cmd), which moves the unsaturated
-   command back to the limit at rate k_aw).
-7. **Time governor**, two parts.
+   command back to the limit at rate k_aw). z_a is cleared when the reference reaches the
+   goal: it compensated kinetic friction, which vanishes at rest.
+7. **Time governor**, three parts.
 
    *Speed scale* (anticipation of the torque limit). With the plant needing rho_c |c| + rho_d |d|
    on its busier motor and the torque of the re-timed plan scaling as sigma^2, the fastest
    admissible scale at plan time tau' is
 
-       sigma*(tau') = min(1, sqrt(beta T_max / (rho_c |c(tau')| + rho_d |d(tau')|))),
+       sigma*(tau') = min(1, sqrt(beta T_max / (rho_c |c'(tau')| + rho_d |d'(tau')|))),
        beta = 1 - g_m max(0, rho_c - 1, rho_d - 1),
 
-   (beta leaves the feedback a share of the torque proportional to the model error). The
-   target is the smallest sigma* over the look-ahead [tau, tau + H] and sigma follows it as a
-   first-order lag of time constant T_s, its rate bounded by sigmadot_max; sigma stays 1 when
-   the plant matches the model (rho = 1) and the plan is followed exactly in time.
+   (c', d' the plan's modes with the gyroscopic correction; beta leaves the feedback a share
+   of the torque proportional to the model error). The target is the smallest sigma* over
+   the look-ahead [tau, tau + H] and sigma follows it as a first-order lag of time constant
+   T_s, its rate bounded; sigma stays 1 when the plant matches the model (rho = 1 and a
+   demand within the estimator's dead band) and the plan is followed exactly in time.
 
-   *Path parameter* (along-track). With the reference moving at taudot v along t_hat and its
-   frame turning at taudot omega, the along-track error obeys exactly
-   de_a/dt = V cos e_psi + taudot omega e_c - taudot v, so de_a/dt = -k_g e_a for
+   *Path parameter* (the robot's projection). With the reference moving at taudot v along
+   t_hat and its frame turning at taudot omega, the along-track error obeys exactly
+   de_a/dt = V cos e_psi + taudot omega e_c - taudot v. With the metric
+   |dp|^2 + L^2 dpsi^2 the progress error g = v e_a + L^2 omega e_psi (so that a turn in place
+   is tracked too) obeys dg/dt = -k_g g for
 
-       taudot_proj = (V cos e_psi + k_g e_a) / (v - omega e_c),
+       taudot = (v V cos e_psi + L^2 omega omega_y + k_g g) / (v^2 + L^2 omega^2 - v omega e_c),
 
-   clipped to [0, taudot_max]. Where |v| is below v_lo the path cannot be re-timed by position
-   (the plan starts, stops, turns in place): taudot = sigma there and the LQR acts on e_a;
-   between v_lo and v_hi the two are blended linearly in |v|. Once tau reaches t_f the
-   holding gain acts on the goal at rest.
+   clipped to [0, taudot_max]. Where sqrt(v^2 + L^2 omega^2) is below v_lo the path cannot be
+   re-timed by position (the plan starts or stops): taudot = sigma there and the LQR acts on
+   e_a; between v_lo and v_hi the two are blended linearly. Once tau reaches t_f the holding
+   gain acts on the goal at rest.
+
+   *Schedule*: tau_s advances at sigma and stays within ``schedule_lead`` of tau; the LQR's
+   along-track error (and its integral) is taken against it, capped at
+   ``schedule_error_cap``, so a robot that lags for a reason the speed scale does not explain
+   (rolling resistance) is brought back onto the schedule without being pulled across a bend.
 
 The governor keeps the reference where the robot is and slows it where the plant cannot
 deliver the plan's torque, so a robot that differs from the model follows the plan's path,
@@ -134,9 +147,10 @@ class Command:
 
     tau: plan time of the reference at t_k [s]; tau_rate: d tau / dt over the period [-];
     sigma, sigma_rate: speed scale [-] and its rate [1/s]; feedback: (2,) held u_k [N m];
-    ff_start, ff_end: (2,) the re-timing and adaptation part of the feed-forward at the
-    period's ends, added to the plan torque T_plan(tau(t)) (then scaled by ``inflation``)
-    [N m]; inflation: (rho_c, rho_d) [-]; error: (7,) path-frame error and integral states;
+    retime_start, retime_end: (2,) the re-timing and gyroscopic part of the feed-forward at
+    the period's ends, added to the plan torque T_plan(tau(t)) (the sum then scaled by
+    ``inflation`` in common/differential modes) [N m]; inflation: (rho_c, rho_d) [-];
+    error: (7,) the error state fed back (e_a against the schedule, capped);
     saturated: the command at t_k exceeded the limit; holding: the goal phase.
     """
 
