@@ -7,6 +7,7 @@ turns 200 once one has solved a tiny plan) and stops it on shutdown.
 from __future__ import annotations
 
 import asyncio
+import gc
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -93,6 +94,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     await pool.start()
     # the profiles import the drive model once; do it off the event loop
     await asyncio.to_thread(robot_info)
+    # everything loaded so far lives as long as the process: out of the collector's scans
+    gc.collect()
+    gc.freeze()
     try:
         yield
     finally:

@@ -8,9 +8,12 @@ A. Overhead, ``square-4m`` with the default currents: N sequential requests on o
    keep-alive connection after warm-up. Per request the worker reports (``Server-Timing``)
    its own wall time (``worker``: plan + SRM simulation + JSON encoding), the planner's
    (``plan``), IPOPT's (``solver``), the SRM simulation's (``currents``) and the JSON
-   encoding's (``encode``). HTTP overhead = client latency - worker time: request parsing and
-   validation, admission, the pipe to the worker and back, the response on the socket and
-   the client's read. Target: p50 <= 5 ms. Response size in bytes.
+   encoding's (``encode``), and the service its own time up to the response start (``app``)
+   and the pipe round trip beyond the worker's time (``ipc``). HTTP overhead = client latency
+   - worker time: request parsing and validation, admission, the pipes to the worker and
+   back, the response on the socket and the client's read of it. Target: p50 <= 5 ms (judged
+   on this client-side figure; the service-side part, app - worker, is printed too).
+   Response size in bytes.
 B. Throughput with 2 workers against 1: ``square-4m`` requests from 2x the pool size of
    concurrent clients for a fixed number of requests; plans per second. Target >= 1.8x.
 """
@@ -130,8 +133,13 @@ def overhead(body: dict[str, Any], n: int) -> bool:
         print(f"   {key:>18}: p50 {1e3 * _p(vals, 50):9.2f} ms   p90 {1e3 * _p(vals, 90):9.2f} ms")
     p50 = 1e3 * _p(over, 50)
     print(
-        f"   HTTP overhead (latency - worker time): p50 {p50:.2f} ms, "
+        f"   HTTP overhead seen by the client (latency - worker time): p50 {p50:.2f} ms, "
         f"p90 {1e3 * _p(over, 90):.2f} ms, max {1e3 * max(over):.2f} ms"
+    )
+    server = [r["app"] - r["worker"] for r in rows]
+    print(
+        f"   HTTP overhead inside the service (app time to the response start - worker time): "
+        f"p50 {1e3 * _p(server, 50):.2f} ms, p90 {1e3 * _p(server, 90):.2f} ms"
     )
     print(
         f"   latency - solver time (includes the SRM simulation and the planner's own "

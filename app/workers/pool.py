@@ -10,8 +10,9 @@ How it works:
   or threads; CasADi solvers are built inside each worker and never pickled). Each one warms
   up with a tiny plan and reports ready; the pool is *ready* once one of them has.
 - Each worker has a *slot* in the service process: a coroutine that takes jobs from one
-  shared FIFO queue and a one-thread executor that does the blocking pipe I/O (send the task,
-  wait for the outcome), so the event loop never blocks on a worker.
+  shared FIFO queue and talks to its worker over two pipes attached to the event loop as
+  asyncio transports (:mod:`app.workers.channel`), so nothing in the service ever blocks on
+  a worker and no thread sits in between.
 - Admission: at most ``size + queue_size`` jobs are admitted (running or queued); one more is
   refused at once with :class:`OverloadedError` (the API answers 503 with ``Retry-After``).
 - Each job has a hard timeout (the solver's own time limit plus a grace). A worker that dies
@@ -28,12 +29,11 @@ import logging
 import multiprocessing as mp
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 from typing import Any
 
+from app.workers.channel import ServiceEnd, channel_pair
 from app.workers.protocol import Outcome, Task, WorkerConfig
 from app.workers.worker import worker_main
 
@@ -75,9 +75,8 @@ class _Job:
 @dataclass
 class _Slot:
     index: int
-    executor: ThreadPoolExecutor
     process: BaseProcess | None = None
-    conn: Connection | None = None
+    conn: ServiceEnd | None = None
     ready: bool = False
     busy: bool = False
     warm: bool = False
@@ -128,9 +127,7 @@ class WorkerPool:
         self._on_job_done = on_job_done
         self._ctx = mp.get_context("spawn")
         self._queue: asyncio.Queue[_Job] = asyncio.Queue()
-        self._slots = [
-            _Slot(i, ThreadPoolExecutor(1, thread_name_prefix=f"pool-io-{i}")) for i in range(size)
-        ]
+        self._slots = [_Slot(i) for i in range(size)]
         self._runners: list[asyncio.Task[None]] = []
         self._inflight = 0
         self._closed = False
@@ -206,11 +203,7 @@ class WorkerPool:
             job = self._queue.get_nowait()
             if not job.future.done():
                 job.future.set_exception(PoolClosedError("the service is shutting down"))
-        await asyncio.gather(
-            *(asyncio.to_thread(self._stop_process, slot, timeout) for slot in self._slots)
-        )
-        for slot in self._slots:
-            slot.executor.shutdown(wait=False, cancel_futures=True)
+        await asyncio.gather(*(self._stop_worker(slot, timeout) for slot in self._slots))
 
     # ---- jobs -------------------------------------------------------------------------
     async def submit(self, task: Task, hard_timeout: float) -> Outcome:
@@ -253,35 +246,32 @@ class WorkerPool:
             await self._run_job(slot, job)
 
     async def _start_worker(self, slot: _Slot) -> bool:
-        await asyncio.to_thread(self._stop_process, slot, 1.0)
-        slot.ready = False
-        parent, child = self._ctx.Pipe(duplex=True)
+        await self._stop_worker(slot, 1.0)
+        parent, child = channel_pair(self._ctx)
         proc = self._ctx.Process(
             target=worker_main,
             args=(child, slot.index, self.config),
             name=f"srm-worker-{slot.index}",
             daemon=True,
         )
-        loop = asyncio.get_running_loop()
-        await loop.run_in_executor(slot.executor, proc.start)
+        await asyncio.to_thread(proc.start)
         child.close()
+        await parent.open()
         slot.process, slot.conn = proc, parent
         slot.starts += 1
         if slot.starts > 1:
             self.stats.restarts += 1
         try:
-            msg = await asyncio.wait_for(
-                loop.run_in_executor(slot.executor, parent.recv), self.startup_timeout
-            )
+            msg = await asyncio.wait_for(parent.recv(), self.startup_timeout)
         except (TimeoutError, EOFError, OSError) as exc:
             log.error(
                 "worker failed to start",
                 extra={"slot": slot.index, "error": type(exc).__name__, "exitcode": proc.exitcode},
             )
-            await asyncio.to_thread(self._stop_process, slot, 1.0)
+            await self._stop_worker(slot, 1.0)
             return False
         if not (isinstance(msg, tuple) and msg and msg[0] == "ready"):
-            await asyncio.to_thread(self._stop_process, slot, 1.0)
+            await self._stop_worker(slot, 1.0)
             return False
         slot.info = dict(msg[1]) if len(msg) > 1 and isinstance(msg[1], dict) else {}
         slot.ready = True
@@ -291,27 +281,23 @@ class WorkerPool:
         log.info("worker started", extra={"slot": slot.index, "pid": proc.pid, **slot.info})
         return True
 
-    def _roundtrip(self, conn: Connection, task: Task) -> Outcome:
+    @staticmethod
+    async def _roundtrip(conn: ServiceEnd, task: Task) -> Outcome:
         conn.send(task)
-        outcome = conn.recv()
+        outcome = await conn.recv()
         if not isinstance(outcome, Outcome):
             raise EOFError("unexpected message from the worker")
-        if outcome.body_follows:
-            outcome.body = conn.recv_bytes()
-            outcome.body_follows = False
         return outcome
 
     async def _run_job(self, slot: _Slot, job: _Job) -> None:
         assert slot.conn is not None and slot.process is not None
-        loop = asyncio.get_running_loop()
         slot.busy = True
         slot.job = job
         job.started = time.perf_counter()
         wait = job.started - job.enqueued
         outcome: Outcome | None = None
         try:
-            fut = loop.run_in_executor(slot.executor, self._roundtrip, slot.conn, job.task)
-            outcome = await asyncio.wait_for(fut, job.hard_timeout)
+            outcome = await asyncio.wait_for(self._roundtrip(slot.conn, job.task), job.hard_timeout)
         except asyncio.CancelledError:
             self._fail(job, PoolClosedError("the service is shutting down"))
             raise
@@ -327,7 +313,7 @@ class WorkerPool:
                     "timeout": job.hard_timeout,
                 },
             )
-            await asyncio.to_thread(self._stop_process, slot, 0.0)
+            await self._stop_worker(slot, 0.0)
             self._fail(job, WorkerTimeoutError(f"no answer within {job.hard_timeout:.4g} s"))
         except (EOFError, OSError, BrokenPipeError):
             await asyncio.to_thread(slot.process.join, 1.0)
@@ -364,15 +350,23 @@ class WorkerPool:
         if not job.future.done():
             job.future.set_exception(exc)
 
-    def _stop_process(self, slot: _Slot, timeout: float) -> None:
-        """Stop the slot's worker: ask, then SIGTERM, then SIGKILL (blocking; in a thread)."""
+    async def _stop_worker(self, slot: _Slot, timeout: float) -> None:
+        """Stop the slot's worker: ask (if idle), then SIGTERM, then SIGKILL."""
         proc, conn = slot.process, slot.conn
         slot.ready = False
-        if proc is None:
-            return
-        if proc.is_alive() and timeout > 0 and conn is not None and not slot.busy:
-            with contextlib.suppress(OSError, ValueError):
-                conn.send(None)
+        slot.process, slot.conn = None, None
+        if proc is not None:
+            if proc.is_alive() and timeout > 0 and conn is not None and not slot.busy:
+                with contextlib.suppress(OSError):
+                    conn.send(None)
+            await asyncio.to_thread(self._end_process, proc, timeout)
+        if conn is not None:
+            conn.close()
+
+    @staticmethod
+    def _end_process(proc: BaseProcess, timeout: float) -> None:
+        """Wait, then terminate, then kill (blocking; run in a thread)."""
+        if timeout > 0:
             proc.join(timeout)
         if proc.is_alive():
             proc.terminate()
@@ -380,9 +374,5 @@ class WorkerPool:
         if proc.is_alive():
             proc.kill()
             proc.join(5.0)
-        if conn is not None:
-            with contextlib.suppress(OSError):
-                conn.close()
         with contextlib.suppress(ValueError):
             proc.close()
-        slot.process, slot.conn = None, None

@@ -42,8 +42,6 @@ class Outcome:
 
     body: bytes | None = None
     problem: dict[str, Any] | None = None
-    #: the body follows as a separate raw message (``send_bytes``: no pickling of it)
-    body_follows: bool = False
     headers: dict[str, str] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)
 

@@ -9,17 +9,18 @@ pipe closes.
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
-from multiprocessing.connection import Connection
 
+from app.workers.channel import WorkerEnd
 from app.workers.protocol import WorkerConfig
 
 #: native thread pools limited to one thread per worker: the pool is the parallelism
 _THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
-def worker_main(conn: Connection, worker_id: int, config: WorkerConfig) -> None:
+def worker_main(conn: WorkerEnd, worker_id: int, config: WorkerConfig) -> None:
     """Entry point of a worker process."""
     for name in _THREAD_ENV:
         os.environ.setdefault(name, "1")
@@ -36,6 +37,10 @@ def worker_main(conn: Connection, worker_id: int, config: WorkerConfig) -> None:
 
     log = logging.getLogger("app.worker")
     info = warm_up(config) if config.warmup else {"warmup_ok": True, "warmup_seconds": 0.0}
+    # the modules, solvers and kernels loaded so far live as long as the process: keep them
+    # out of the cyclic collector's scans so that a collection during a request stays short
+    gc.collect()
+    gc.freeze()
     info["pid"] = os.getpid()
     info["worker_id"] = worker_id
     log.info("worker ready", extra=info)
@@ -48,12 +53,8 @@ def worker_main(conn: Connection, worker_id: int, config: WorkerConfig) -> None:
         if task is None:
             break
         outcome = run_task(task, config)
-        body, outcome.body = outcome.body, None
-        outcome.body_follows = body is not None
         try:
             conn.send(outcome)
-            if body is not None:
-                conn.send_bytes(body)
         except (BrokenPipeError, OSError):
             break
     conn.close()
