@@ -24,9 +24,10 @@ RUN python3 -m venv /opt/venv \
     && /opt/venv/bin/pip install --no-deps -r requirements.lock
 COPY model ./model
 COPY planners ./planners
+COPY tracking ./tracking
 COPY app ./app
 COPY examples ./examples
-RUN /opt/venv/bin/python -m compileall -q model planners app
+RUN /opt/venv/bin/python -m compileall -q model planners tracking app
 
 # ---- runtime: Debian's python3, the venv, the code, a non-root user -----------------------
 FROM ${BASE_IMAGE} AS runtime
