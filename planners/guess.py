@@ -90,41 +90,21 @@ def initial_guess(problem: PlanProblem) -> PathGuess:
     tang = _tangents(problem)
     S = len(pts) - 1
     u = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)
-    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
-    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
-    d00, d10 = 6 * u**2 - 6 * u, 3 * u**2 - 4 * u + 1
-    d01, d11 = -6 * u**2 + 6 * u, 3 * u**2 - 2 * u
-    e00, e10, e01, e11 = 12 * u - 6, 6 * u - 4, -12 * u + 6, 6 * u - 2
-    xs, dxs, ddxs = [], [], []
+    # cubic Hermite basis (h00, h10, h01, h11) and its first and second derivatives in u,
+    # each of shape (4, U): rows weight (W_k, m_k, W_k+1, m_k+1)
+    bases = (
+        np.array([2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2]),
+        np.array([6 * u**2 - 6 * u, 3 * u**2 - 4 * u + 1, -6 * u**2 + 6 * u, 3 * u**2 - 2 * u]),
+        np.array([12 * u - 6, 6 * u - 4, -12 * u + 6, 6 * u - 2]),
+    )
+    pieces: tuple[list[FloatArray], ...] = ([], [], [])
     for k in range(S):
         L = float(np.linalg.norm(pts[k + 1] - pts[k]))
-        m0, m1 = tang[k] * L, tang[k + 1] * L
+        ctrl = np.array([pts[k], tang[k] * L, pts[k + 1], tang[k + 1] * L])  # (4, 2)
         sl = slice(0 if k == 0 else 1, None)
-        xs.append(
-            (
-                np.outer(h00, pts[k])
-                + np.outer(h10, m0)
-                + np.outer(h01, pts[k + 1])
-                + np.outer(h11, m1)
-            )[sl]
-        )
-        dxs.append(
-            (
-                np.outer(d00, pts[k])
-                + np.outer(d10, m0)
-                + np.outer(d01, pts[k + 1])
-                + np.outer(d11, m1)
-            )[sl]
-        )
-        ddxs.append(
-            (
-                np.outer(e00, pts[k])
-                + np.outer(e10, m0)
-                + np.outer(e01, pts[k + 1])
-                + np.outer(e11, m1)
-            )[sl]
-        )
-    P, dP, ddP = np.vstack(xs), np.vstack(dxs), np.vstack(ddxs)
+        for basis, out in zip(bases, pieces, strict=True):
+            out.append((basis.T @ ctrl)[sl])
+    P, dP, ddP = (np.vstack(p) for p in pieces)
     speed_u = np.maximum(np.linalg.norm(dP, axis=1), 1e-9)
     kappa = (dP[:, 0] * ddP[:, 1] - dP[:, 1] * ddP[:, 0]) / speed_u**3
     seg_len = np.linalg.norm(np.diff(P, axis=0), axis=1)

@@ -21,9 +21,6 @@ from planners.collocation import (
 )
 from planners.transcription import Layout
 
-#: share of an interval, after its start, sampled from the previous interval's polynomial
-EARLY_FRACTION = 0.0
-
 
 @dataclass(frozen=True)
 class Solution:
@@ -65,11 +62,6 @@ class Solution:
         # a time on a mesh point belongs to the interval it ends (tau = 1 is collocated)
         j = np.clip(np.searchsorted(self.t_start, t, side="left") - 1, 0, self.h.size - 1)
         tau = np.clip((t - self.t_start[j]) / self.h[j], 0.0, 1.0)
-        # LGR leaves the derivative at tau = 0 free: just after a mesh point, use the previous
-        # interval's polynomial (collocated at its end) extended a little past tau = 1
-        early = (tau < EARLY_FRACTION) & (j > 0)
-        j = np.where(early, j - 1, j)
-        tau = np.where(early, (t - self.t_start[j]) / self.h[j], tau)
         Lm = interpolation_matrix(tau)
         Dm = derivative_interpolation_matrix(tau)
         idx = DEGREE * j[:, None] + np.arange(DEGREE + 1)[None, :]
