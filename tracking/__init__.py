@@ -19,7 +19,7 @@ Public API:
 """
 
 from tracking.controller import Command, TrackingController, saturate
-from tracking.lqr import STATE_NAMES, Gains, compute_gains, gains
+from tracking.lqr import STATE_NAMES, STATE_UNITS, Gains, compute_gains, gains
 from tracking.metrics import PathErrors, kinematic_inconsistency, path_errors
 from tracking.options import ControllerOptions, PlantPerturbation, SimulationOptions, Weights
 from tracking.plant import IdealTorqueLoop, Plant, TorqueLoop
@@ -29,6 +29,7 @@ from tracking.simulate import SRM_UNAVAILABLE, Comparison, RunResult, closed_loo
 __all__ = [
     "SRM_UNAVAILABLE",
     "STATE_NAMES",
+    "STATE_UNITS",
     "Command",
     "Comparison",
     "ControllerOptions",

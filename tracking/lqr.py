@@ -50,6 +50,8 @@ from tracking.reference import Reference
 
 #: Names of the columns of the gain matrices: the path-frame error state.
 STATE_NAMES: tuple[str, ...] = ("e_a", "e_c", "e_psi", "e_V", "e_omega", "z_a", "z_c")
+#: SI units of the error states, in :data:`STATE_NAMES` order.
+STATE_UNITS: tuple[str, ...] = ("m", "m", "rad", "m/s", "rad/s", "m s", "m s")
 N_STATES = len(STATE_NAMES)
 #: Columns the holding controller acts on (e_c and z_c cannot be controlled at rest).
 HOLD_STATES = (0, 2, 3, 4, 5)

@@ -15,6 +15,7 @@ from app.schemas.common import (
     RequestModel,
     ResponseModel,
 )
+from app.schemas.gains import GainsOptions, PlanGains
 from app.schemas.robot import RobotOverride
 from planners.problem import MAX_WAYPOINTS
 
@@ -149,6 +150,12 @@ class PlanRequest(RequestModel):
         le=3600.0,
         allow_inf_nan=False,
         description="solver wall-time limit [s]; default and cap are server settings",
+    )
+    gains: GainsOptions | None = Field(
+        default=None,
+        description="also return the feedback gains along the plan for an on-board tracking "
+        "controller: {} for the default controller, or {controller: {...}} with the options "
+        "of POST /v1/track; absent or null: no gains",
     )
 
     @model_validator(mode="after")
@@ -292,6 +299,7 @@ class TimingOut(ResponseModel):
 
     plan_seconds: float = Field(description="plan(): mesh, solves, checks, sampling [s]")
     currents_seconds: float = Field(description="SRM simulation [s]")
+    gains_seconds: float = Field(description="feedback gains (0 when not asked) [s]")
 
 
 class PlanResponse(ResponseModel):
@@ -311,6 +319,10 @@ class PlanResponse(ResponseModel):
     verification: VerificationOut
     solver: SolverOut
     mesh: list[int] = Field(description="collocation intervals per segment")
+    gains: PlanGains | None = Field(
+        description="the feedback gains and their control law; null unless the request "
+        "asked for gains"
+    )
     timing: TimingOut
     warnings: list[str]
 

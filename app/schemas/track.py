@@ -9,11 +9,12 @@ perturbation, ``controller`` and ``simulation`` options. Out: ``closed_loop`` an
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from app.schemas.common import MAX_ARRAY, Floats, PairColumns, RequestModel, ResponseModel
+from app.schemas.gains import ControllerIn
 from app.schemas.plan import PlanRequest
 from app.schemas.robot import RobotOverride
 
@@ -109,36 +110,6 @@ class PlantIn(RequestModel):
         allow_inf_nan=False,
         description="v_s of the plant [m/s]; default: the planning model's",
     )
-
-
-class WeightsIn(RequestModel):
-    """LQR weights by Bryson's rule: the error each state may reach [SI units]."""
-
-    along_track: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    cross_track: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    heading: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    speed: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    yaw_rate: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    along_track_integral: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    cross_track_integral: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    torque_share: float | None = Field(
-        default=None, ge=1e-3, le=10.0, allow_inf_nan=False, description="of T_max [-]"
-    )
-    terminal_scale: float | None = Field(default=None, ge=0.0, le=1e3, allow_inf_nan=False)
-
-
-class ControllerIn(RequestModel):
-    """Controller options (docs/tracking.md); defaults are the tested configuration."""
-
-    rate: float = Field(default=100.0, ge=10.0, le=1000.0, allow_inf_nan=False, description="[Hz]")
-    integral: bool = Field(default=True, description="integral action on e_a and e_c")
-    anti_windup: Literal["conditional", "back_calculation", "none"] = "conditional"
-    governor: bool = Field(
-        default=True, description="re-time the reference; false: time-indexed (tau = t)"
-    )
-    adapt: bool = Field(default=True, description="estimate the plant's torque gain online")
-    steering_priority: bool = True
-    weights: WeightsIn | None = None
 
 
 class SimulationIn(RequestModel):

@@ -32,6 +32,7 @@ _TIMING_KEYS = (
     ("plan", "plan_seconds"),
     ("solver", "solve_seconds"),
     ("currents", "currents_seconds"),
+    ("gains", "gains_seconds"),
     ("encode", "encode_seconds"),
     ("ipc", "ipc_seconds"),
 )

@@ -14,9 +14,11 @@ from pydantic import ValidationError
 
 from app.core.errors import ProblemError, too_large
 from app.schemas.common import ProblemCode
+from app.schemas.gains import ControllerIn
 from app.schemas.plan import CurrentsOptions, PlanRequest
 from app.services import currents as srm
 from app.services.columns import col, scalar
+from app.services.gains import check_gains_size, plan_gains
 from app.services.validation import validation_problem
 from app.workers.protocol import WorkerConfig
 from model.srm import MotorParams, default_motor
@@ -41,9 +43,18 @@ class PlanTask:
             return None
         return c
 
+    @property
+    def gains(self) -> ControllerIn | None:
+        """The controller whose feedback gains are asked for (None: no gains)."""
+        g = self.request.gains
+        return None if g is None else g.controller
+
 
 def build_plan_task(request: PlanRequest) -> PlanTask:
-    """The task of a schema-valid request (the planner's own checks run in the worker)."""
+    """The task of a schema-valid request (the planner's own checks run in the worker); a
+    413 at once when a fixed duration already makes the asked gains too large."""
+    if request.gains is not None and request.duration is not None:
+        check_gains_size(request.duration, request.gains.controller.rate)
     return PlanTask(request=request)
 
 
@@ -56,7 +67,7 @@ def _default_motor() -> MotorParams:
 def plan_problem(request: PlanRequest) -> PlanProblem:
     """The planner's problem of a request (a 422 problem for the planner's cross-field
     checks, e.g. waypoints closer than 1 cm)."""
-    body = request.model_dump(exclude={"currents", "time_limit"}, exclude_none=True)
+    body = request.model_dump(exclude={"currents", "gains", "time_limit"}, exclude_none=True)
     body["motor"] = _default_motor()
     try:
         return PlanProblem.from_request(body)
@@ -156,6 +167,13 @@ def run_plan(
             config.max_samples,
             "sample_period",
         )
+    gains: dict[str, Any] | None = None
+    gains_seconds = 0.0
+    if task.gains is not None:
+        t1 = time.perf_counter()
+        resolved = problem.resolved()
+        gains = plan_gains(result, resolved.robot, resolved.limits, task.gains, config.max_samples)
+        gains_seconds = time.perf_counter() - t1
     warnings: list[str] = []
     currents: dict[str, Any] | None = None
     t1 = time.perf_counter()
@@ -211,7 +229,12 @@ def run_plan(
         },
         "solver": _solver(result, time_limit),
         "mesh": [int(n) for n in result.mesh],
-        "timing": {"plan_seconds": plan_seconds, "currents_seconds": currents_seconds},
+        "gains": gains,
+        "timing": {
+            "plan_seconds": plan_seconds,
+            "currents_seconds": currents_seconds,
+            "gains_seconds": gains_seconds,
+        },
         "warnings": warnings,
     }
     stats = {
@@ -219,5 +242,6 @@ def run_plan(
         "solve_seconds": float(result.solver.solve_seconds),
         "plan_seconds": plan_seconds,
         "currents_seconds": currents_seconds,
+        "gains_seconds": gains_seconds,
     }
     return body, stats

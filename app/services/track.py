@@ -14,8 +14,9 @@ from pydantic import ValidationError
 
 from app.core.errors import ProblemError, too_large
 from app.schemas.common import ProblemCode
-from app.schemas.track import ControllerIn, PlanIn, SimulationIn, TrackRequest
+from app.schemas.track import PlanIn, SimulationIn, TrackRequest
 from app.services.columns import col, scalar
+from app.services.gains import controller_options
 from app.services.planning import _failure, plan_problem
 from app.services.robot import robot_for
 from app.services.validation import validation_problem
@@ -23,13 +24,11 @@ from app.workers.protocol import WorkerConfig
 from model.params import PARAM_ORDER, RobotParams
 from planners import plan
 from tracking import (
-    ControllerOptions,
     Gains,
     PlantPerturbation,
     Reference,
     RunResult,
     SimulationOptions,
-    Weights,
     closed_loop,
     compute_gains,
     open_loop,
@@ -66,20 +65,6 @@ def build_track_task(request: TrackRequest, max_samples: int) -> TrackTask:
             )
         robot = robot_for(request.robot)
     return TrackTask(request=request, robot=robot)
-
-
-def controller_options(c: ControllerIn) -> ControllerOptions:
-    """The tracking package's options of a request's ``controller``."""
-    weights = Weights(**(c.weights.model_dump(exclude_none=True) if c.weights else {}))
-    return ControllerOptions(
-        rate=c.rate,
-        integral=c.integral,
-        anti_windup=c.anti_windup,
-        governor=c.governor,
-        adapt=c.adapt,
-        steering_priority=c.steering_priority,
-        weights=weights,
-    )
 
 
 def simulation_options(s: SimulationIn) -> SimulationOptions:
