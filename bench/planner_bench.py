@@ -28,6 +28,7 @@ Timings are wall clock on whatever else the machine is doing; see ``bench/README
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as dt
 import json
 import math
@@ -36,6 +37,7 @@ import platform
 import statistics
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,7 +49,7 @@ from scipy.interpolate import CubicSpline
 from model.dynamics import functions, wheel_torques_for
 from model.inverse import torques_from_path
 from model.params import RobotParams
-from planners import PlanProblem, PlanResult, PlanStatus, plan
+from planners import PlanProblem, PlanResult, PlanStatus, plan, transcription
 from planners.solve import _guess_from_result, _optimise
 from planners.transcription import TranscriptionCache
 
@@ -63,6 +65,7 @@ TOPPRA_NEVER_SLOWER = 1.005
 TOPPRA_MEDIAN_GAIN = 0.05
 RATE_LIFTED = 1e6  # N m/s: "no rate limit"
 REFERENCE_TIME_LIMIT = 300.0  # s per reference solve
+REFERENCE_MU_INIT = 1e-4
 OPTI_TIME_LIMIT = 120.0  # s per Opti solve
 
 
@@ -219,6 +222,23 @@ def straight_line_min_time(robot: RobotParams, torque: float, speed: float, leng
     return 2 * speed / a + (length - speed**2 / a) / speed
 
 
+@contextlib.contextmanager
+def _warm_barrier() -> Iterator[None]:
+    """Build solvers with IPOPT's barrier starting at REFERENCE_MU_INIT instead of 0.1.
+
+    The reference starts from our plan; a small initial barrier keeps IPOPT in that plan's
+    basin, so the comparison measures the discretisation and not a different local optimum
+    (from mu = 0.1 the slalom-10 reference wandered to a 14 % slower one).
+    """
+    saved = dict(transcription.IPOPT_OPTIONS)
+    transcription.IPOPT_OPTIONS.update(mu_init=REFERENCE_MU_INIT, bound_push=1e-6, bound_frac=1e-6)
+    try:
+        yield
+    finally:
+        transcription.IPOPT_OPTIONS.clear()
+        transcription.IPOPT_OPTIONS.update(saved)
+
+
 def section_b(runs: list[Run], skip_reference: bool) -> list[str]:
     print("\n== B. optimality")
     verdicts: list[str] = []
@@ -262,17 +282,18 @@ def section_b(runs: list[Run], skip_reference: bool) -> list[str]:
         assert guess is not None
         fine = tuple(4 * n for n in r.first.mesh)
         fixed = r.problem.duration is not None
-        out = _optimise(
-            r.problem,
-            guess,
-            fine,
-            w_time=0.0 if fixed else 1.0,
-            w_energy=1.0 if fixed else 0.0,
-            use_duration=fixed,
-            deadline=time.perf_counter() + REFERENCE_TIME_LIMIT,
-            cache=TranscriptionCache(),
-            refine=False,
-        )
+        with _warm_barrier():
+            out = _optimise(
+                r.problem,
+                guess,
+                fine,
+                w_time=0.0 if fixed else 1.0,
+                w_energy=1.0 if fixed else 0.0,
+                use_duration=fixed,
+                deadline=time.perf_counter() + REFERENCE_TIME_LIMIT,
+                cache=TranscriptionCache(),
+                refine=False,
+            )
         ref = out.sol.duration if out.sol is not None else math.nan
         rel = r.first.duration / ref - 1
         ok = out.run.status.ok and abs(rel) <= REFERENCE_TARGET

@@ -6,14 +6,18 @@ import math
 
 import numpy as np
 
+from model.dynamics import FloatArray
 from planners.problem import PlanProblem
-from planners.transcription import FAMILIES
+from planners.transcription import FAMILIES, H_MIN_FRACTION, Layout
 
 MIN_INTERVALS = 4
 MAX_INITIAL_INTERVALS = 64
 MAX_INTERVALS = 128  # after refinement
 METRES_PER_INTERVAL = 0.75
 RADIANS_PER_INTERVAL = math.pi / 8
+#: refine when halving the shortest allowed intervals is predicted to shorten the plan by
+#: more than this fraction of its duration (see :func:`mesh_limited_segments`)
+MESH_GAIN_TOLERANCE = 3.5e-3
 INTERVAL_BUCKETS = (4, 5, 6, 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80, 96, 112, 128)
 
 
@@ -60,3 +64,32 @@ def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
         n = 2 + length[k] / METRES_PER_INTERVAL + (t_in + t_out) / RADIANS_PER_INTERVAL
         out.append(bucket(int(min(max(math.ceil(n), MIN_INTERVALS), MAX_INITIAL_INTERVALS))))
     return tuple(out)
+
+
+def mesh_limited_segments(layout: Layout, lam_g: FloatArray, w: FloatArray) -> set[int]:
+    """Segments whose shortest-interval rows hold the objective back (minimum time).
+
+    The moving mesh keeps h_j >= H_MIN phi_j tau_k. Where such a row is active, its
+    multiplier lambda_j [s/s] is the sensitivity of the objective to the row's bound, so
+    halving the smallest allowed interval (what doubling the segment's intervals does) is
+    predicted, to first order, to gain
+
+        G_k = sum_{j in k} |lambda_j| H_MIN phi_j tau_k / 2   [s].
+
+    Typical cause: a torque ramp at the rate limit inside a segment (for example where the
+    speed limit is reached), which a coarse interval stretches. If sum_k G_k exceeds
+    ``MESH_GAIN_TOLERANCE`` x the duration, the segments holding at least half of it are
+    returned. ``lam_g`` are CasADi's constraint multipliers (negative for an active lower
+    bound), ``w`` the decision vector.
+    """
+    lam = np.asarray(lam_g, dtype=float)[layout.mesh_row_slice()][0::2]
+    tau = np.asarray(w, dtype=float)[layout.tau_slice()]
+    seg = layout.segment_of_interval()
+    gain = np.maximum(-lam, 0.0) * H_MIN_FRACTION * layout.nominal_fractions() * tau[seg] / 2
+    per_seg = np.bincount(seg, weights=gain, minlength=layout.n_segments)
+    total = float(per_seg.sum())
+    if total <= MESH_GAIN_TOLERANCE * float(tau.sum()):
+        return set()
+    order = np.argsort(per_seg)[::-1]
+    share = np.cumsum(per_seg[order]) / total
+    return {int(k) for k in order[: int(np.searchsorted(share, 0.5)) + 1]}

@@ -10,6 +10,7 @@ diagnosed by re-solving with one constraint family relaxed at a time.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -34,7 +35,13 @@ from planners.checks import (
 )
 from planners.constraints import NZ
 from planners.guess import PathGuess, initial_guess
-from planners.mesh import MAX_INTERVALS, active_families, bucket, mesh_intervals
+from planners.mesh import (
+    MAX_INTERVALS,
+    active_families,
+    bucket,
+    mesh_intervals,
+    mesh_limited_segments,
+)
 from planners.problem import PlanProblem
 from planners.result import (
     Diagnosis,
@@ -70,6 +77,7 @@ class _Run:
     f: float
     iterations: int
     seconds: float
+    lam_g: FloatArray | None = None
 
 
 def _solve_once(
@@ -88,7 +96,8 @@ def _solve_once(
     w = np.asarray(res["x"], dtype=float).ravel()
     if status.ok and not np.all(np.isfinite(w)):
         status = PlanStatus.solver_failure
-    return _Run(status, rs, w, float(res["f"]), int(stats.get("iter_count", 0)), seconds)
+    lam_g = np.asarray(res["lam_g"], dtype=float).ravel()
+    return _Run(status, rs, w, float(res["f"]), int(stats.get("iter_count", 0)), seconds, lam_g)
 
 
 def _guess_from_solution(sol: Solution) -> PathGuess:
@@ -166,6 +175,7 @@ def _optimise(
     solves, solve_s, iters = 0, 0.0, 0
     refinements = 0
     families = active_families(problem, use_corridor=use_corridor)
+    best: _Outcome | None = None  # the last plan that passed every check (see below)
     while True:
         tr, cached = cache.get(Layout(intervals, families))
         if not cached:
@@ -185,24 +195,37 @@ def _optimise(
         solves += 1
         solve_s += run.seconds
         iters += run.iterations
-        if not run.status.ok:
-            return _Outcome(
-                run, None, tr, cached_all, build_s, refinements, {}, solves, solve_s, iters
+        sol = Solution.from_w(layout, run.w) if run.status.ok else None
+        dense: dict[str, float] = {}
+        bad: set[int] = set()
+        if sol is not None:
+            dense, bad = dense_check(problem, sol)
+            bad |= _drifting_segments(problem, sol)
+        if best is not None and (sol is None or bad or run.f > best.run.f):
+            # a refinement for optimality alone that did not pay: keep the checked plan
+            return dataclasses.replace(
+                best,
+                solves=solves,
+                solve_seconds=solve_s,
+                iterations=iters,
+                build_seconds=build_s,
+                cached=cached_all and best.cached,
             )
-        sol = Solution.from_w(layout, run.w)
-        dense, bad = dense_check(problem, sol)
-        bad |= _drifting_segments(problem, sol)
-        if not refine or not bad or refinements >= MAX_REFINEMENTS:
-            return _Outcome(
-                run, sol, tr, cached_all, build_s, refinements, dense, solves, solve_s, iters
-            )
+        out = _Outcome(
+            run, sol, tr, cached_all, build_s, refinements, dense, solves, solve_s, iters
+        )
+        if sol is None or not refine or refinements >= MAX_REFINEMENTS:
+            return out
+        if not bad and w_time > 0.0 and run.lam_g is not None:
+            bad = mesh_limited_segments(layout, run.lam_g, run.w)
+            best = out if bad else None
+        if not bad:
+            return out
         new = tuple(
             bucket(min(2 * n, MAX_INTERVALS)) if k in bad else n for k, n in enumerate(intervals)
         )
         if new == intervals:
-            return _Outcome(
-                run, sol, tr, cached_all, build_s, refinements, dense, solves, solve_s, iters
-            )
+            return out
         intervals = new
         guess = _guess_from_solution(sol)
         refinements += 1

@@ -147,6 +147,11 @@ class Layout:
         """Point index of each waypoint, shape (S + 1,)."""
         return np.concatenate([[0], DEGREE * np.cumsum(self.intervals)])
 
+    def mesh_row_slice(self) -> slice:
+        """Rows of g holding the mesh-ratio rows, 2 per interval (minimum row first)."""
+        s = self.n_defects + self.rows_per_point * (self.n_points + self.n_intervals)
+        return slice(s, s + 2 * self.n_intervals)
+
     # slices into w
     def z_slice(self) -> slice:
         return slice(0, NZ * self.n_points)
