@@ -8,6 +8,7 @@ import numpy as np
 
 from model.direct import interval_end_states
 from model.dynamics import FloatArray, state_derivative, wheel_torques_for
+from model.kinematics import window_inconsistency
 from planners.constraints import LIMIT_ROWS, limit_function
 from planners.problem import PlanProblem
 from planners.references import bounded_projection, hat_loads
@@ -16,6 +17,10 @@ from planners.sampling import Solution
 #: estimated open-loop drift at the goal [m] above which the mesh is refined
 DRIFT_TOLERANCE = 4e-3
 DENSE_TOLERANCE = 1e-3  # relative excess over a limit that triggers refinement
+#: largest disagreement [m] of the sampled positions with the integral of the plan's own
+#: speed and heading over any CONSISTENCY_WINDOW [s] (:func:`inconsistent_segments`)
+CONSISTENCY_TOLERANCE = 1.5e-3
+CONSISTENCY_WINDOW = 0.5
 REFERENCE_OVERSAMPLING = 16  # fine-grid points per output sample for the projection
 
 
@@ -134,3 +139,28 @@ def drift_contributions(problem: PlanProblem, sol: Solution) -> FloatArray:
         np.linalg.norm(err[:, 0:2], axis=1) + np.abs(err[:, 2]) * s_rem + np.abs(err[:, 3]) * t_rem
     )
     return d
+
+
+def inconsistent_segments(problem: PlanProblem, sol: Solution) -> set[int]:
+    """Segments where the output samples disagree with the plan's own kinematics.
+
+    On the output grid (``problem.sample_period``), the positions are compared with the
+    integral of the plan's V (cos psi, sin psi) over every window of CONSISTENCY_WINDOW
+    seconds (:func:`model.kinematics.window_inconsistency`). Collocation enforces the
+    kinematics only at the collocation points; between them the polynomials may drift apart
+    by more than a tracking controller can hide. The segments overlapping a window whose
+    disagreement exceeds CONSISTENCY_TOLERANCE are returned.
+    """
+    t = sample_times(sol.duration, problem.sample_period)
+    if t.size < 3:
+        return set()
+    z, _ = sol.evaluate(t)
+    starts, d = window_inconsistency(t, z[:, 0], z[:, 1], z[:, 2], z[:, 3], CONSISTENCY_WINDOW)
+    over = starts[d > CONSISTENCY_TOLERANCE]
+    if over.size == 0:
+        return set()
+    wpt = np.asarray(sol.waypoint_times, dtype=float)
+    n_seg = sol.layout.n_segments
+    first = np.clip(np.searchsorted(wpt, over, side="right") - 1, 0, n_seg - 1)
+    last = np.clip(np.searchsorted(wpt, over + CONSISTENCY_WINDOW, side="right") - 1, 0, n_seg - 1)
+    return {int(k) for a, b in zip(first, last, strict=True) for k in range(a, b + 1)}

@@ -27,6 +27,7 @@ from planners.checks import (
     DRIFT_TOLERANCE,
     dense_check,
     drift_contributions,
+    inconsistent_segments,
     limit_ratios,
     limit_values,
     sample_times,
@@ -201,6 +202,7 @@ def _optimise(
         if sol is not None:
             dense, bad = dense_check(problem, sol)
             bad |= _drifting_segments(problem, sol)
+            bad |= inconsistent_segments(problem, sol)
         if best is not None and (sol is None or bad or run.f > best.run.f):
             # a refinement for optimality alone that did not pay: keep the checked plan
             return dataclasses.replace(

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from model.dynamics import FloatArray
+from model.kinematics import window_inconsistency
 from tracking.reference import Reference
 
 
@@ -96,24 +97,13 @@ def path_errors(
 def kinematic_inconsistency(reference: Reference, window: float = 0.5) -> float:
     """How far the plan's positions stray from its own kinematics within ``window`` [s], [m].
 
-    With D_k = p_k+1 - p_k - integral_{t_k}^{t_k+1} V (cos psi, sin psi) dt (trapezoidal rule,
-    error O(V omega^2 h^3), micrometres at 10 ms), the largest |sum of D_k over any run of
-    samples spanning ``window``|. A physical robot that follows the plan's heading and speed
-    cannot follow positions that disagree with them, so this bounds from below what any
-    tracking controller can achieve against the plan's samples over that time scale.
+    The largest accumulated disagreement of :func:`model.kinematics.window_inconsistency`
+    (positions against the integral of the plan's own V (cos psi, sin psi), trapezoidal
+    rule) over any run of samples spanning ``window``. A physical robot that follows the
+    plan's heading and speed cannot follow positions that disagree with them, so this bounds
+    from below what any tracking controller can achieve against the plan's samples over
+    that time scale.
     """
     s = reference.states
-    t = reference.t
-    dt = np.diff(t)
-    vx = s[:, 3] * np.cos(s[:, 2])
-    vy = s[:, 3] * np.sin(s[:, 2])
-    D = np.column_stack(
-        [
-            np.diff(s[:, 0]) - 0.5 * (vx[1:] + vx[:-1]) * dt,
-            np.diff(s[:, 1]) - 0.5 * (vy[1:] + vy[:-1]) * dt,
-        ]
-    )
-    C = np.vstack([np.zeros(2), np.cumsum(D, axis=0)])
-    w = max(1, min(round(window / float(np.median(dt))), C.shape[0] - 1))
-    d = C[w:] - C[:-w]
-    return float(np.max(np.hypot(d[:, 0], d[:, 1])))
+    _, d = window_inconsistency(reference.t, s[:, 0], s[:, 1], s[:, 2], s[:, 3], window)
+    return float(np.max(d))
