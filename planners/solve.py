@@ -207,6 +207,7 @@ def _optimise(
             # a refinement for optimality alone that did not pay: keep the checked plan
             return dataclasses.replace(
                 best,
+                refinements=refinements,
                 solves=solves,
                 solve_seconds=solve_s,
                 iterations=iters,

@@ -46,3 +46,23 @@ def straight_line_min_time(
     if length <= speed**2 / a:
         return 2.0 * math.sqrt(length / a)
     return 2.0 * speed / a + (length - speed**2 / a) / speed
+
+
+def straight_line_min_time_rate_limited(
+    robot: RobotParams, motor_torque: float, torque_rate: float, speed: float, length: float
+) -> float:
+    """Closed-form rest-to-rest minimum time with the torque slew limit |dT/dt| <= R.
+
+    Each of the acceleration and braking phases is a torque trapezoid: ramp for
+    t_r = T_max / R, hold, ramp back, with the speed gain a (t_hold + t_r) = v, so the phase
+    lasts t_acc = v / a + t_r. The acceleration is symmetric about the phase's middle, so
+    the mean speed over the phase is v / 2 and it covers v t_acc / 2. With the cruise at v
+    in between: t = 2 t_acc + (L - v t_acc) / v = t_acc + L / v. Valid when the speed limit
+    is reached with a hold phase (v / a >= t_r) and the cruise is non-negative.
+    """
+    a = straight_line_acceleration(robot, motor_torque)
+    t_r = motor_torque / torque_rate
+    t_acc = speed / a + t_r
+    if speed / a < t_r or length < speed * t_acc:
+        raise ValueError("outside the trapezoid-cruise-trapezoid case")
+    return t_acc + length / speed

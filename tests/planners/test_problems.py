@@ -11,11 +11,13 @@ import pytest
 from pydantic import ValidationError
 
 from planners import Objective, PlanProblem, PlanResult, PlanStatus, plan
+from planners.bounds import LIMIT_MARGIN
 from planners.transcription import TranscriptionCache
 from tests.planners.helpers import (
     scenario_request,
     straight_line_acceleration,
     straight_line_min_time,
+    straight_line_min_time_rate_limited,
 )
 
 #: a 90 degree turn: 2 m east, then 2 m north
@@ -250,6 +252,24 @@ def test_default_rate_limit_is_slower_than_closed_form() -> None:
     t_cf = straight_line_min_time(prob.robot, 0.6, 1.5, 10.0)
     # four torque ramps of 50 ms each cost at least ~0.1 s
     assert res.duration > t_cf + 0.05
+
+
+def test_default_rate_limit_matches_its_closed_form() -> None:
+    """straight-10m with the default slew limit R = T_max / 0.05 s against the trapezoid
+    closed form t = v / a + T_max / R + L / v, evaluated at the limits the NLP imposes
+    (LIMIT_MARGIN below the speed and torque limits): 7.4046 s. The torque ramp where the
+    speed limit is reached lies inside the segment; a 16-interval mesh stretched it over
+    one interval (+0.68 %) until the mesh-gain refinement of planners.mesh doubled it."""
+    prob = PlanProblem.from_request(scenario_request("straight-10m"))
+    res = plan(prob, cache=TranscriptionCache())
+    assert res.status is PlanStatus.optimal and res.duration is not None
+    keep = 1.0 - LIMIT_MARGIN
+    t_cf = straight_line_min_time_rate_limited(
+        prob.robot, 0.6 * keep, prob.limits.torque_rate, 1.5 * keep, 10.0
+    )
+    assert t_cf == pytest.approx(7.40455, abs=1e-4)
+    rel = res.duration / t_cf - 1.0
+    assert -1e-5 <= rel <= 1e-3, (res.duration, t_cf, rel)
 
 
 # ---- validation -------------------------------------------------------------------------------

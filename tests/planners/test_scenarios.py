@@ -14,7 +14,9 @@ from functools import cache
 import numpy as np
 import pytest
 
+from model.kinematics import window_inconsistency
 from planners import PlanProblem, PlanResult, PlanStatus, plan
+from planners.checks import CONSISTENCY_TOLERANCE, CONSISTENCY_WINDOW
 from planners.transcription import TranscriptionCache
 from tests.planners.helpers import scenario_names, scenario_request
 
@@ -147,6 +149,16 @@ def test_scenario_trajectory_samples_are_consistent(name: str) -> None:
     n = prob.robot.gear_ratio
     np.testing.assert_allclose(tr.motor_speed_left, n * tr.wheel_speed_left, rtol=1e-12)
     np.testing.assert_allclose(tr.motor_speed_right, n * tr.wheel_speed_right, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", _params({}))
+def test_scenario_samples_follow_their_own_kinematics(name: str) -> None:
+    """Positions agree with the integral of the plan's own V (cos psi, sin psi) to 1.5 mm
+    over every 0.5 s (what a tracking controller can reach at best; issue 6's 2 mm)."""
+    tr = _solved(name).trajectory
+    assert tr is not None
+    _, d = window_inconsistency(tr.t, tr.x, tr.y, tr.heading, tr.v, CONSISTENCY_WINDOW)
+    assert float(d.max()) <= CONSISTENCY_TOLERANCE * (1 + 1e-6), float(d.max())
 
 
 @pytest.mark.parametrize("name", _params(KNOWN_REPEAT))
