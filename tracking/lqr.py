@@ -64,7 +64,8 @@ class Gains:
     t: (K,) plan times tau_k = k h of the controller grid [s] (the last interval may be
     shorter, ending at t_f); gains: (K, 2, 7), rows (left, right) motor torque [N m] per unit
     of each error state; holding: (2, 7), the gain once tau >= t_f; period: h [s];
-    torque_limit: T_max [N m] the torques are saturated at; state_names: column names.
+    torque_limit: T_max [N m] the torques are saturated at; state_names: column names;
+    duration: t_f [s] (when not given, t_K-1 + h, exact when the last interval is whole).
     Row k applies over [t_k, t_k+1). Units of column j: N m per unit of state j
     (m, m, rad, m/s, rad/s, m s, m s).
     """
@@ -75,10 +76,16 @@ class Gains:
     period: float
     torque_limit: float
     state_names: tuple[str, ...] = STATE_NAMES
+    duration: float | None = None
+
+    @property
+    def end(self) -> float:
+        """t_f [s], from which the holding gain applies."""
+        return self.duration if self.duration is not None else float(self.t[-1]) + self.period
 
     def at(self, tau: float) -> FloatArray:
-        """The gain (2, 7) in force at plan time ``tau`` [s] (the holding gain after t_f)."""
-        if tau >= self.t[-1] + 0.5 * self.period:
+        """The gain (2, 7) in force at plan time ``tau`` [s] (the holding gain from t_f on)."""
+        if tau >= self.end - 1e-12:
             return self.holding
         k = int(np.clip(np.searchsorted(self.t, tau, side="right") - 1, 0, self.t.size - 1))
         return np.asarray(self.gains[k], dtype=float)
@@ -209,7 +216,14 @@ def compute_gains(
         K[k] = np.linalg.solve(steps[k] * R + G.T @ PG, PG.T @ F)
         P = steps[k] * Q + F.T @ P @ (F - G @ K[k])
         P = 0.5 * (P + P.T)
-    return Gains(t=tau, gains=K, holding=K_hold, period=h, torque_limit=torque_limit)
+    return Gains(
+        t=tau,
+        gains=K,
+        holding=K_hold,
+        period=h,
+        torque_limit=torque_limit,
+        duration=float(reference.duration),
+    )
 
 
 def gains(

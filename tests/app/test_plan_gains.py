@@ -80,8 +80,9 @@ def _reference(plan: dict[str, Any]) -> Reference:
     )
 
 
-def _gains(body: dict[str, Any]) -> Gains:
-    """The tracking package's gains of a response's ``gains`` object."""
+def _gains(body: dict[str, Any], duration: float) -> Gains:
+    """The tracking package's gains of a response's ``gains`` object (``duration``: the
+    plan's t_f, from which the holding gain applies)."""
     return Gains(
         t=np.asarray(body["t"], dtype=float),
         gains=np.asarray(body["K"], dtype=float),
@@ -89,6 +90,7 @@ def _gains(body: dict[str, Any]) -> Gains:
         period=float(body["period"]),
         torque_limit=float(body["torque_limit"]),
         state_names=tuple(body["state_names"]),
+        duration=duration,
     )
 
 
@@ -180,7 +182,8 @@ def test_returned_gains_track_the_plan_on_the_wrong_model(square: dict[str, Any]
     """A controller built from the plan response alone follows the plan on the issue's
     +20 % mass, +20 % inertia, -3 % wheel radius plant."""
     g = square["gains"]
-    ref, gains = _reference(square), _gains(g)
+    ref = _reference(square)
+    gains = _gains(g, ref.duration)
     options = ControllerOptions.model_validate(g["controller"])
     model = default_robot()
     plant = PERTURBED.apply(model)
@@ -203,6 +206,7 @@ def test_returned_gains_track_the_plan_on_the_wrong_model(square: dict[str, Any]
         holding=np.zeros_like(gains.holding),
         period=gains.period,
         torque_limit=gains.torque_limit,
+        duration=gains.duration,
     )
     loose = closed_loop(ref, zero, model, plant, options)
     assert loose.diverged or loose.final_error > 10 * max(cl.final_error, 1e-3)
