@@ -12,6 +12,9 @@ Public API:
 - :class:`TorqueSharing`: torque-sharing functions and ideal current references.
 - :func:`simulate_drives` -> :class:`DriveResult`: both wheel drives along a trajectory;
   :func:`simulate_drives_from_direct`, :func:`motor_speeds_from_states`.
+- :class:`DriveStepper` -> :class:`DriveStep`: both wheel drives advanced interval by
+  interval with their switching-level state (:class:`DriveState`) carried over, for a
+  co-simulation with the robot's dynamics.
 - :func:`torque_speed_envelope`, :func:`envelope_torque`, :func:`envelope`,
   :func:`base_speed`: the torque-speed limit of a motor at its bus voltage.
 - :func:`simulate_speed_loop`, :func:`published_6_4_case`, :func:`locked_rotor_current`,
@@ -33,6 +36,7 @@ from model.srm.simulate import (
     DEFAULT_OUTPUT_PERIOD,
     DEFAULT_STEP,
     DriveResult,
+    DriveState,
     MotorRun,
     constant_speed_run,
     locked_rotor_current,
@@ -40,6 +44,7 @@ from model.srm.simulate import (
     simulate_drives,
     simulate_drives_from_direct,
 )
+from model.srm.stepper import DriveStep, DriveStepper
 from model.srm.tsf import TorqueSharing
 
 __all__ = [
@@ -47,6 +52,9 @@ __all__ = [
     "DEFAULT_OUTPUT_PERIOD",
     "DEFAULT_STEP",
     "DriveResult",
+    "DriveState",
+    "DriveStep",
+    "DriveStepper",
     "MagneticModel",
     "MotorParams",
     "MotorRun",

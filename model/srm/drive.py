@@ -61,6 +61,17 @@ every phase current over all steps, its value at the bucket end, the mean phase 
 min / max torque, mean torque reference and speed, the fraction of ticks at which some
 referenced phase was outside [i* - 2b, i* + 2b] ("untracked") and the fraction of steps with a
 reference at the current limit ("clamped").
+
+Resumable runs. Everything the kernel keeps from one step to the next is an input and an
+output: the per-phase state ``phase_state`` (m, PH_SIZE) (flux linkage, current, current
+reference, band, switch level, hysteresis mode, soft-chopping decisions) and the drive state
+``state`` (ST_SIZE,) (rotor angle, wrapped and unwrapped; speed; torque reference; steps since
+the last control tick; clamp and idle flags of the last tick; the last torque sample and its
+angle, for the mechanical work; the speed PI's integrator; the time origin and the steps done
+since it). A run of N steps therefore gives the same result as k consecutive runs of N / k
+steps each started from the previous one's final state (bit for bit when every run but the
+last ends on an output-bucket boundary: the step times are origin + n h with the same
+integer n). :func:`fresh_state` is the de-energised start of a new run.
 """
 
 from __future__ import annotations
@@ -103,7 +114,53 @@ TOT_ERR2 = 1  # int (T - T*)^2 dt [N^2 m^2 s]
 TOT_REF2 = 2  # int T*^2 dt
 TOT_THETA = 3  # unwrapped rotor angle at the end [rad]
 TOT_SPEED = 4  # speed at the end [rad/s]
-TOT_SIZE = 5
+TOT_EMECH_OPEN = 5  # int T omega dt from the last torque sample to the final state [J]
+TOT_SIZE = 6
+
+# indices of the drive state vector (input and output of the kernel)
+ST_THETA = 0  # rotor angle wrapped to [0, tau_r) [rad]
+ST_THETA_UNWRAPPED = 1  # unwrapped rotor angle [rad]
+ST_SPEED = 2  # rotor speed used at the last step (closed loop: the mechanical state) [rad/s]
+ST_TREF = 3  # torque reference of the last control tick [N m]
+ST_CTRL = 4  # steps since the last control tick (0: a tick at the next step) [-]
+ST_ANY_CLAMPED = 5  # the last tick clamped a reference at the current limit (0/1)
+ST_ALL_IDLE = 6  # every phase was idle and unreferenced at the last tick (0/1)
+ST_T_SAMPLE = 7  # last torque sample [N m]
+ST_THETA_SAMPLE = 8  # unwrapped rotor angle of that sample [rad]
+ST_INTEG = 9  # integrator of the closed-loop speed PI [N m]
+ST_STARTED = 10  # 0: a fresh run (speed read at t0), 1: resumed
+ST_T_ORIGIN = 11  # time of step 0 of the run [s]
+ST_STEPS = 12  # steps simulated since the origin [-]
+ST_EMECH_OPEN = 13  # TOT_EMECH_OPEN of the run that ended here [J] (a resumed run recounts it)
+ST_SIZE = 14
+
+# columns of the per-phase state (m, PH_SIZE)
+PH_PSI = 0  # flux linkage [Wb]
+PH_CURRENT = 1  # current [A]
+PH_IREF = 2  # current reference of the last tick [A]
+PH_BAND = 3  # hysteresis half-band of the last tick [A]
+PH_LEVEL = 4  # switch level s in {+1, 0, -1} [-]
+PH_MODE = 5  # IDLE, RISE, FALL or DEFLUX
+PH_FALL_FREE = 6  # soft chopping: freewheel (not -1) in fall mode (0/1)
+PH_RISE_FREE = 7  # soft chopping: freewheel (not +1) in rise mode (0/1)
+PH_SIZE = 8
+
+
+def fresh_state(
+    phases: int, band: float, theta0: float, pitch: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(state (ST_SIZE,), phase_state (phases, PH_SIZE)) of a new run: de-energised phases
+    (psi = i = 0, IDLE, band ``band`` [A]), the rotor at ``theta0`` [rad] (unwrapped; wrapped
+    into [0, pitch)); the run's time origin is the kernel's t0."""
+    state = np.zeros(ST_SIZE)
+    state[ST_THETA] = theta0 % pitch
+    state[ST_THETA_UNWRAPPED] = theta0
+    state[ST_ALL_IDLE] = 1.0
+    state[ST_THETA_SAMPLE] = theta0
+    phase_state = np.zeros((phases, PH_SIZE))
+    phase_state[:, PH_BAND] = band
+    phase_state[:, PH_MODE] = IDLE
+    return state, phase_state
 
 
 @njit(cache=True)
@@ -247,7 +304,6 @@ def motor_kernel(
     ts: np.ndarray,
     torque_ref: np.ndarray,
     speed: np.ndarray,
-    theta0: float,
     loop: np.ndarray,
     m: int,
     R: float,
@@ -284,20 +340,25 @@ def motor_kernel(
     ebus: np.ndarray,
     ipeak: np.ndarray,
     totals: np.ndarray,
-    psi_state: np.ndarray,
-    i_state: np.ndarray,
+    state: np.ndarray,
+    phase_state: np.ndarray,
 ) -> None:
-    """Simulate one motor for n_steps steps of h seconds from t0 (see the module docstring).
+    """Simulate one motor for n_steps steps of h seconds (see the module docstring).
 
     Inputs: sample times ts (K,), EM torque reference torque_ref (K,) [N m] and motor speed
-    speed (K,) [rad/s] (ignored in closed loop), initial rotor angle theta0 [rad], closed-loop
-    vector ``loop`` (LOOP_* indices), the motoring window [window_on, window_off] [rad].
+    speed (K,) [rad/s] (ignored in closed loop), closed-loop vector ``loop`` (LOOP_* indices),
+    the motoring window [window_on, window_off] [rad]. ``state`` (ST_SIZE,) and
+    ``phase_state`` (m, PH_SIZE) are the drive's state at the start (:func:`fresh_state`, or a
+    previous run's end) and are overwritten with the state at the end. Step n of this run
+    starts at t = origin + (steps + n) h (ST_T_ORIGIN, ST_STEPS of the state); t0 is only
+    used by a fresh state (ST_STARTED = 0) to read the initial speed.
     Outputs (preallocated, B = ceil(n_steps / n_bucket) buckets): per phase and bucket (m, B)
     i_min, i_max, i_mean, i_last [A], v_mean [V]; per bucket (B,) t_mean, t_min, t_max,
     tref_mean [N m], w_mean [rad/s], untracked (of the ticks), clamped (of the steps)
     [fractions]; per phase (m,)
-    isq = int i^2 dt [A^2 s], ebus = int U i dt [J], ipeak [A]; totals (TOT_*); final
-    psi_state, i_state (m,). The phases start de-energised.
+    isq = int i^2 dt [A^2 s], ebus = int U i dt [J], ipeak [A] over this run; totals (TOT_*,
+    the mechanical work split into TOT_EMECH up to the last torque sample and TOT_EMECH_OPEN
+    from it to the final state, which a resumed run counts again from its carried sample).
 
     Every n_ctrl steps (a control tick) the reference is updated and the electromagnetic
     torque sum_k T(theta_k, psi_k) is sampled, both at the start of the step; the torque
@@ -319,46 +380,63 @@ def motor_kernel(
     t_lim = loop[LOOP_TMAX]
     t_load_at = loop[LOOP_TLOAD_T]
     t_load = loop[LOOP_TLOAD]
-    integ = 0.0
+    integ = state[ST_INTEG]
     dt_ctrl = n_ctrl * h
     inv_dt_ctrl = 1.0 / dt_ctrl
     band_floor = 0.5 * band
     half_v_tau = 0.5 * vdc * MIN_BAND_CROSSING_TIME
     slew_min = 2.0 / SOFT_CHOP_CROSSING_TIME  # [1/s] times the band: 2 b / tau
 
-    psi = np.zeros(m)
-    cur = np.zeros(m)
-    iref = np.zeros(m)
-    bandk = np.full(m, band)
-    fall_free = np.zeros(m, dtype=np.bool_)
-    rise_free = np.zeros(m, dtype=np.bool_)
-    lev = np.zeros(m)
-    mode = np.zeros(m, dtype=np.int64)
+    psi = np.empty(m)
+    cur = np.empty(m)
+    iref = np.empty(m)
+    bandk = np.empty(m)
+    fall_free = np.empty(m, dtype=np.bool_)
+    rise_free = np.empty(m, dtype=np.bool_)
+    lev = np.empty(m)
+    mode = np.empty(m, dtype=np.int64)
+    i_start = np.empty(m)
+    for k in range(m):
+        psi[k] = phase_state[k, PH_PSI]
+        cur[k] = phase_state[k, PH_CURRENT]
+        iref[k] = phase_state[k, PH_IREF]
+        bandk[k] = phase_state[k, PH_BAND]
+        lev[k] = phase_state[k, PH_LEVEL]
+        mode[k] = int(phase_state[k, PH_MODE])
+        fall_free[k] = phase_state[k, PH_FALL_FREE] > 0.5
+        rise_free[k] = phase_state[k, PH_RISE_FREE] > 0.5
+        i_start[k] = cur[k]
     idle_seen = np.zeros(m, dtype=np.bool_)
     bsum_i = np.zeros(m)
     bsum_v = np.zeros(m)
     bmin_i = np.zeros(m)
     bmax_i = np.zeros(m)
 
-    theta = theta0 % pitch
-    theta_unwrapped = theta0
+    theta = state[ST_THETA]
+    theta_unwrapped = state[ST_THETA_UNWRAPPED]
     ptr_t = 0
     ptr_w = 0
     w_a = 0.0  # speed on the current sample interval: w = w_a + w_b * t
     w_b = 0.0
     w_next = -np.inf  # end of that interval; recomputed when passed
-    if closed:
-        w = loop[LOOP_W0]
+    if state[ST_STARTED] > 0.5:
+        w = state[ST_SPEED]
+        t_origin = state[ST_T_ORIGIN]
     else:
-        w, ptr_w = _interp(ts, speed, t0, ptr_w)
-    tref = 0.0
-    any_clamped = False
-    all_idle = True
-    t_sample = 0.0
-    theta_sample = theta0
+        if closed:
+            w = loop[LOOP_W0]
+        else:
+            w, ptr_w = _interp(ts, speed, t0, ptr_w)
+        t_origin = t0
+    steps0 = int(state[ST_STEPS])
+    tref = state[ST_TREF]
+    any_clamped = state[ST_ANY_CLAMPED] > 0.5
+    all_idle = state[ST_ALL_IDLE] > 0.5
+    t_sample = state[ST_T_SAMPLE]
+    theta_sample = state[ST_THETA_SAMPLE]
     bucket = 0
     pos = 0
-    ctrl = 0
+    ctrl = int(state[ST_CTRL])
     b_t_sum = 0.0
     b_t_n = 0
     b_t_min = 0.0
@@ -372,7 +450,7 @@ def motor_kernel(
     ref2 = 0.0
 
     for n in range(n_steps):
-        t = t0 + n * h
+        t = t_origin + (steps0 + n) * h
         if pos == 0:
             for k in range(m):
                 bmin_i[k] = np.inf
@@ -654,7 +732,8 @@ def motor_kernel(
             bucket += 1
             pos = 0
 
-    # close the mechanical work from the last torque sample to the final state
+    # the mechanical work from the last torque sample to the final state (not yet closed: a
+    # resumed run continues the trapezoid from the carried sample)
     t_total = 0.0
     for k in range(m):
         if psi[k] > 0.0:
@@ -662,15 +741,35 @@ def motor_kernel(
             if thk < 0.0:
                 thk += pitch
             t_total += torque_lookup(flux, thk * th_scale, psi[k] * psi_scale, n_th, n_psi)
-    e_mech += 0.5 * (t_sample + t_total) * (theta_unwrapped - theta_sample)
     totals[TOT_EMECH] = e_mech
+    totals[TOT_EMECH_OPEN] = 0.5 * (t_sample + t_total) * (theta_unwrapped - theta_sample)
     totals[TOT_ERR2] = err2 * dt_ctrl
     totals[TOT_REF2] = ref2 * dt_ctrl
     totals[TOT_THETA] = theta_unwrapped
     totals[TOT_SPEED] = w
     for k in range(m):
-        psi_state[k] = psi[k]
-        i_state[k] = cur[k]
-        # trapezoidal rules: sum_n (i_n^2 + i_n+1^2)/2 = sum_n i_n+1^2 - i_end^2/2 (i_0 = 0)
-        isq[k] = h * (isq[k] - 0.5 * cur[k] * cur[k])
+        phase_state[k, PH_PSI] = psi[k]
+        phase_state[k, PH_CURRENT] = cur[k]
+        phase_state[k, PH_IREF] = iref[k]
+        phase_state[k, PH_BAND] = bandk[k]
+        phase_state[k, PH_LEVEL] = lev[k]
+        phase_state[k, PH_MODE] = mode[k]
+        phase_state[k, PH_FALL_FREE] = 1.0 if fall_free[k] else 0.0
+        phase_state[k, PH_RISE_FREE] = 1.0 if rise_free[k] else 0.0
+        # trapezoidal rules: sum_n (i_n^2 + i_n+1^2)/2 = sum_n i_n+1^2 - i_end^2/2 + i_0^2/2
+        isq[k] = h * (isq[k] - 0.5 * cur[k] * cur[k] + 0.5 * i_start[k] * i_start[k])
         ebus[k] = 0.5 * h * ebus[k]
+    state[ST_THETA] = theta
+    state[ST_THETA_UNWRAPPED] = theta_unwrapped
+    state[ST_SPEED] = w
+    state[ST_TREF] = tref
+    state[ST_CTRL] = ctrl
+    state[ST_ANY_CLAMPED] = 1.0 if any_clamped else 0.0
+    state[ST_ALL_IDLE] = 1.0 if all_idle else 0.0
+    state[ST_T_SAMPLE] = t_sample
+    state[ST_THETA_SAMPLE] = theta_sample
+    state[ST_INTEG] = integ
+    state[ST_STARTED] = 1.0
+    state[ST_T_ORIGIN] = t_origin
+    state[ST_STEPS] = steps0 + n_steps
+    state[ST_EMECH_OPEN] = totals[TOT_EMECH_OPEN]

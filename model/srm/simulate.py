@@ -23,13 +23,20 @@ control ticks), the mean torque reference and speed, the fraction of control tic
 referenced phase current was outside twice the hysteresis band ("untracked": the bus voltage
 cannot move the current fast enough at that speed) and the fraction of steps in which a
 reference was clamped at the current limit.
+
+Resuming: :func:`run_motor` takes an optional :class:`DriveState` (the kernel's carried
+state: per phase flux linkage, current, reference, band, switch level, hysteresis mode and
+soft-chopping decisions; rotor angle, speed, control-tick counter, last torque sample, time
+origin and step count) and returns the final one in ``MotorRun.end_state``, so a run can be
+continued exactly where it stopped (:class:`model.srm.stepper.DriveStepper` advances both
+wheel drives period by period this way).
 """
 
 from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -59,6 +66,63 @@ LIMIT_FRACTION = 0.05
 
 
 @dataclass(frozen=True)
+class DriveState:
+    """The carried state of one motor's drive between kernel runs (see :mod:`model.srm.drive`).
+
+    vector: (ST_SIZE,) drive state at the ``drive.ST_*`` indices (rotor angle wrapped and
+    unwrapped [rad], speed [rad/s], torque reference [N m], steps since the last control tick,
+    tick flags, last torque sample [N m] and its angle [rad], speed-PI integrator [N m],
+    started flag, time origin [s], steps since it). phases: (m, PH_SIZE) per-phase state at the
+    ``drive.PH_*`` columns (flux linkage [Wb], current [A], current reference [A], half-band
+    [A], switch level, hysteresis mode, soft-chopping decisions). The arrays are never
+    modified in place by :func:`run_motor` (it works on copies).
+    """
+
+    vector: FloatArray
+    phases: FloatArray
+
+    @classmethod
+    def fresh(cls, motor: MotorParams, initial_rotor_angle: float = 0.0) -> DriveState:
+        """De-energised phases, the rotor at ``initial_rotor_angle`` [rad]; no time yet."""
+        tab = drive_tables(motor)
+        vec, ph = drive.fresh_state(
+            motor.phases, float(motor.hysteresis_band), float(initial_rotor_angle), tab.pitch
+        )
+        return cls(vec, ph)
+
+    def copy(self) -> DriveState:
+        """An independent copy."""
+        return DriveState(self.vector.copy(), self.phases.copy())
+
+    @property
+    def started(self) -> bool:
+        """Whether a run has already advanced this state."""
+        return bool(self.vector[drive.ST_STARTED] > 0.5)
+
+    def time_at(self, step: float) -> float:
+        """Time reached by the run(s) that produced this state, with step h [s]: origin +
+        steps h; NaN for a fresh state."""
+        if not self.started:
+            return math.nan
+        return float(self.vector[drive.ST_T_ORIGIN] + self.vector[drive.ST_STEPS] * step)
+
+    @property
+    def flux_linkage(self) -> FloatArray:
+        """(m,) phase flux linkages [Wb] (a copy)."""
+        return np.array(self.phases[:, drive.PH_PSI], dtype=np.float64)
+
+    @property
+    def current(self) -> FloatArray:
+        """(m,) phase currents [A] (a copy)."""
+        return np.array(self.phases[:, drive.PH_CURRENT], dtype=np.float64)
+
+    @property
+    def rotor_angle(self) -> float:
+        """Unwrapped rotor angle [rad]."""
+        return float(self.vector[drive.ST_THETA_UNWRAPPED])
+
+
+@dataclass(frozen=True)
 class MotorRun:
     """Result of one motor's simulation (B buckets, m phases). SI units.
 
@@ -71,11 +135,13 @@ class MotorRun:
     outside twice the band; clamped_fraction: (B,) fraction of its steps with a reference at the
     current limit (see the module docstring).
     peak_current, rms_current: (m,) over the whole run [A].
-    copper_energy, bus_energy, mechanical_work, field_energy_end, energy_residual: [J]
-    (bus = copper + field_end + mechanical + residual; the phases start de-energised).
+    copper_energy, bus_energy, mechanical_work, field_energy_start, field_energy_end,
+    energy_residual: [J] (bus = copper + field_end - field_start + mechanical + residual;
+    field_start = 0 when the phases start de-energised).
     torque_error_rms: sqrt(mean (T - T*)^2) [N m]; torque_reference_rms [N m].
     psi_end, current_end: (m,) final state; theta_end [rad] (unwrapped), speed_end [rad/s].
     step, control_period, output_period: [s].
+    end_state: the drive's state at the end, to resume from (:class:`DriveState`).
     """
 
     t: FloatArray
@@ -108,6 +174,8 @@ class MotorRun:
     step: float
     control_period: float
     output_period: float
+    field_energy_start: float
+    end_state: DriveState
 
     @property
     def total_time(self) -> float:
@@ -165,62 +233,108 @@ def _counts(
     return n_steps, n_bucket, n_ctrl
 
 
-def run_motor(
-    motor: MotorParams,
-    t0: float,
-    duration: float,
-    sample_times: FloatArray,
-    torque_reference: FloatArray,
-    speed: FloatArray,
-    *,
-    initial_rotor_angle: float = 0.0,
-    step: float = DEFAULT_STEP,
-    output_period: float = DEFAULT_OUTPUT_PERIOD,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
-    include_voltages: bool = False,
-    closed_loop: FloatArray | None = None,
-) -> MotorRun:
-    """Simulate one motor from t0 for ``duration`` seconds (low level; no input checks).
+@dataclass
+class KernelOutputs:
+    """Output buffers of :func:`model.srm.drive.motor_kernel` for m phases and nb buckets
+    (voltages only if requested); shapes and units as in :class:`MotorRun`."""
 
-    ``torque_reference`` is the electromagnetic torque reference T* at ``sample_times``
-    (friction compensation, if any, already added); ``closed_loop`` (LOOP_* vector) replaces
-    the prescribed speed and torque by the mechanical model with its speed PI.
-    """
+    cmin: FloatArray
+    cmax: FloatArray
+    cmean: FloatArray
+    clast: FloatArray
+    vmean: FloatArray
+    tmean: FloatArray
+    tmin: FloatArray
+    tmax: FloatArray
+    trefm: FloatArray
+    wm: FloatArray
+    untr: FloatArray
+    clamp: FloatArray
+    isq: FloatArray
+    ebus: FloatArray
+    ipeak: FloatArray
+    totals: FloatArray
+
+    @classmethod
+    def allocate_pair(cls, m: int, nb: int) -> tuple[KernelOutputs, KernelOutputs, KernelOutputs]:
+        """Zeroed buffers of two motors (no voltages): (both, left, right), where ``both``
+        holds arrays with a leading motor axis of 2 and ``left``, ``right`` are its rows
+        (views, contiguous), for the kernel to write the two motors into one array each."""
+        both = cls(
+            cmin=np.zeros((2, m, nb)),
+            cmax=np.zeros((2, m, nb)),
+            cmean=np.zeros((2, m, nb)),
+            clast=np.zeros((2, m, nb)),
+            vmean=np.zeros((2, m, 1)),
+            tmean=np.zeros((2, nb)),
+            tmin=np.zeros((2, nb)),
+            tmax=np.zeros((2, nb)),
+            trefm=np.zeros((2, nb)),
+            wm=np.zeros((2, nb)),
+            untr=np.zeros((2, nb)),
+            clamp=np.zeros((2, nb)),
+            isq=np.zeros((2, m)),
+            ebus=np.zeros((2, m)),
+            ipeak=np.zeros((2, m)),
+            totals=np.zeros((2, drive.TOT_SIZE)),
+        )
+        names = [f.name for f in fields(cls)]
+        rows = tuple(cls(**{n: getattr(both, n)[i] for n in names}) for i in (0, 1))
+        return both, rows[0], rows[1]
+
+    @classmethod
+    def allocate(cls, m: int, nb: int, include_voltages: bool = False) -> KernelOutputs:
+        """Zeroed buffers."""
+        return cls(
+            cmin=np.zeros((m, nb)),
+            cmax=np.zeros((m, nb)),
+            cmean=np.zeros((m, nb)),
+            clast=np.zeros((m, nb)),
+            vmean=np.zeros((m, nb if include_voltages else 1)),
+            tmean=np.zeros(nb),
+            tmin=np.zeros(nb),
+            tmax=np.zeros(nb),
+            trefm=np.zeros(nb),
+            wm=np.zeros(nb),
+            untr=np.zeros(nb),
+            clamp=np.zeros(nb),
+            isq=np.zeros(m),
+            ebus=np.zeros(m),
+            ipeak=np.zeros(m),
+            totals=np.zeros(drive.TOT_SIZE),
+        )
+
+
+#: the motor's constants and tables in the kernel's argument order (m, R, V_dc, b, soft,
+#: I_max, flux table, theta and psi scales, freewheel table, current scale, reference table,
+#: its theta scale, T_scale, pitch, stroke, motoring window on / off [rad])
+KernelConstants = tuple[
+    int,
+    float,
+    float,
+    float,
+    bool,
+    float,
+    FloatArray,
+    float,
+    float,
+    FloatArray,
+    float,
+    FloatArray,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+]
+
+
+def kernel_constants(motor: MotorParams) -> KernelConstants:
+    """The arguments of :func:`model.srm.drive.motor_kernel` that depend on the motor only."""
     tab: DriveTables = drive_tables(motor)
-    n_steps, n_bucket, n_ctrl = _counts(duration, step, output_period, control_period)
-    m = motor.phases
-    nb = math.ceil(n_steps / n_bucket)
-    cmin = np.zeros((m, nb))
-    cmax = np.zeros((m, nb))
-    cmean = np.zeros((m, nb))
-    clast = np.zeros((m, nb))
-    vmean = np.zeros((m, nb if include_voltages else 1))
-    tmean = np.zeros(nb)
-    tmin = np.zeros(nb)
-    tmax = np.zeros(nb)
-    trefm = np.zeros(nb)
-    wm = np.zeros(nb)
-    untr = np.zeros(nb)
-    clamp = np.zeros(nb)
-    isq = np.zeros(m)
-    ebus = np.zeros(m)
-    ipeak = np.zeros(m)
-    totals = np.zeros(drive.TOT_SIZE)
-    psi_end = np.zeros(m)
-    i_end = np.zeros(m)
-    loop = closed_loop if closed_loop is not None else _closed_loop_vector()
-    drive.motor_kernel(
-        float(t0),
-        float(step),
-        int(n_steps),
-        int(n_bucket),
-        int(n_ctrl),
-        np.ascontiguousarray(sample_times, dtype=np.float64),
-        np.ascontiguousarray(torque_reference, dtype=np.float64),
-        np.ascontiguousarray(speed, dtype=np.float64),
-        float(initial_rotor_angle),
-        np.ascontiguousarray(loop, dtype=np.float64),
-        int(m),
+    return (
+        int(motor.phases),
         float(motor.phase_resistance),
         float(motor.bus_voltage),
         float(motor.hysteresis_band),
@@ -238,69 +352,182 @@ def run_motor(
         tab.stroke,
         math.radians(motor.turn_on_angle) - 1e-9,
         math.radians(motor.turn_off) + 1e-9,
+    )
+
+
+def run_kernel(
+    constants: KernelConstants,
+    t0: float,
+    step: float,
+    n_steps: int,
+    n_bucket: int,
+    n_ctrl: int,
+    sample_times: FloatArray,
+    torque_reference: FloatArray,
+    speed: FloatArray,
+    loop: FloatArray,
+    include_voltages: bool,
+    out: KernelOutputs,
+    state: FloatArray,
+    phase_state: FloatArray,
+) -> None:
+    """One call of :func:`model.srm.drive.motor_kernel` with the motor's
+    :func:`kernel_constants`; ``out`` must hold ceil(n_steps / n_bucket) buckets (zeroed
+    ``ipeak``, ``isq``, ``ebus``); ``state`` (ST_SIZE,) and ``phase_state`` (m, PH_SIZE) are
+    advanced in place."""
+    drive.motor_kernel(
+        float(t0),
+        float(step),
+        int(n_steps),
+        int(n_bucket),
+        int(n_ctrl),
+        np.ascontiguousarray(sample_times, dtype=np.float64),
+        np.ascontiguousarray(torque_reference, dtype=np.float64),
+        np.ascontiguousarray(speed, dtype=np.float64),
+        np.ascontiguousarray(loop, dtype=np.float64),
+        *constants,
         include_voltages,
-        cmin,
-        cmax,
-        cmean,
-        clast,
-        vmean,
-        tmean,
-        tmin,
-        tmax,
-        trefm,
-        wm,
-        untr,
-        clamp,
-        isq,
-        ebus,
-        ipeak,
-        totals,
-        psi_end,
-        i_end,
+        out.cmin,
+        out.cmax,
+        out.cmean,
+        out.clast,
+        out.vmean,
+        out.tmean,
+        out.tmin,
+        out.tmax,
+        out.trefm,
+        out.wm,
+        out.untr,
+        out.clamp,
+        out.isq,
+        out.ebus,
+        out.ipeak,
+        out.totals,
+        state,
+        phase_state,
+    )
+
+
+def _field_energy(motor: MotorParams, theta: float, psi: FloatArray) -> float:
+    """Stored magnetic field energy of the m phases at rotor angle theta [rad] [J]."""
+    tab = drive_tables(motor)
+    model = magnetics_of(motor)
+    phase_angles = np.mod(theta - np.arange(motor.phases) * tab.stroke, tab.pitch)
+    i_cf = model.current(phase_angles, psi)
+    return float(np.sum(model.field_energy(phase_angles, i_cf)))
+
+
+def run_motor(
+    motor: MotorParams,
+    t0: float,
+    duration: float,
+    sample_times: FloatArray,
+    torque_reference: FloatArray,
+    speed: FloatArray,
+    *,
+    initial_rotor_angle: float = 0.0,
+    step: float = DEFAULT_STEP,
+    output_period: float = DEFAULT_OUTPUT_PERIOD,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    include_voltages: bool = False,
+    closed_loop: FloatArray | None = None,
+    state: DriveState | None = None,
+) -> MotorRun:
+    """Simulate one motor from t0 for ``duration`` seconds (low level; no input checks).
+
+    ``torque_reference`` is the electromagnetic torque reference T* at ``sample_times``
+    (friction compensation, if any, already added); ``closed_loop`` (LOOP_* vector) replaces
+    the prescribed speed and torque by the mechanical model with its speed PI.
+
+    ``state``: resume from a previous run's ``end_state`` (not modified; the rotor angle is
+    then the state's, ``initial_rotor_angle`` is ignored, and t0 must be the time that run
+    reached, to within half a step). None (default): de-energised phases at
+    ``initial_rotor_angle``.
+    """
+    n_steps, n_bucket, n_ctrl = _counts(duration, step, output_period, control_period)
+    m = motor.phases
+    if state is None:
+        start = DriveState.fresh(motor, initial_rotor_angle)
+    else:
+        start = state.copy()
+        if start.started:
+            reached = start.time_at(step)
+            if abs(reached - t0) > 0.5 * step:
+                raise ValueError(f"state reached t = {reached} s, the run starts at t0 = {t0} s")
+    field_start = (
+        _field_energy(motor, float(start.vector[drive.ST_THETA_UNWRAPPED]), start.flux_linkage)
+        if np.any(start.flux_linkage > 0.0)
+        else 0.0
+    )
+    nb = math.ceil(n_steps / n_bucket)
+    out = KernelOutputs.allocate(m, nb, include_voltages)
+    loop = closed_loop if closed_loop is not None else _closed_loop_vector()
+    end = start.copy()
+    run_kernel(
+        kernel_constants(motor),
+        t0,
+        step,
+        n_steps,
+        n_bucket,
+        n_ctrl,
+        sample_times,
+        torque_reference,
+        speed,
+        loop,
+        include_voltages,
+        out,
+        end.vector,
+        end.phases,
     )
     total_time = n_steps * step
     starts = np.asarray(t0 + np.arange(nb) * n_bucket * step, dtype=np.float64)
     durs = np.full(nb, n_bucket * step)
     durs[-1] = total_time - (nb - 1) * n_bucket * step
-    model = magnetics_of(motor)
+    totals = out.totals
     theta_end = float(totals[drive.TOT_THETA])
-    phase_angles = np.mod(theta_end - np.arange(m) * tab.stroke, tab.pitch)
-    i_cf = model.current(phase_angles, psi_end)
-    w_field = float(np.sum(model.field_energy(phase_angles, i_cf)))
-    copper = float(motor.phase_resistance * np.sum(isq))
-    bus = float(np.sum(ebus))
-    mech = float(totals[drive.TOT_EMECH])
+    psi_end = end.flux_linkage
+    w_field = _field_energy(motor, theta_end, psi_end)
+    copper = float(motor.phase_resistance * np.sum(out.isq))
+    bus = float(np.sum(out.ebus))
+    # the work of this run: up to its last torque sample, plus the open segment to its end,
+    # minus the previous run's open segment, which this run's first sample counts again (so
+    # the works of consecutive runs add up to the work of one run)
+    mech = float(
+        totals[drive.TOT_EMECH] + totals[drive.TOT_EMECH_OPEN] - start.vector[drive.ST_EMECH_OPEN]
+    )
     return MotorRun(
         t=starts,
         duration=durs,
-        current_min=cmin,
-        current_max=cmax,
-        current_mean=cmean,
-        current_last=clast,
-        voltage_mean=vmean if include_voltages else None,
-        torque_mean=tmean,
-        torque_min=tmin,
-        torque_max=tmax,
-        torque_reference_mean=trefm,
-        speed_mean=wm,
-        untracked_fraction=untr,
-        clamped_fraction=clamp,
-        peak_current=ipeak,
-        rms_current=np.sqrt(isq / total_time),
+        current_min=out.cmin,
+        current_max=out.cmax,
+        current_mean=out.cmean,
+        current_last=out.clast,
+        voltage_mean=out.vmean if include_voltages else None,
+        torque_mean=out.tmean,
+        torque_min=out.tmin,
+        torque_max=out.tmax,
+        torque_reference_mean=out.trefm,
+        speed_mean=out.wm,
+        untracked_fraction=out.untr,
+        clamped_fraction=out.clamp,
+        peak_current=out.ipeak,
+        rms_current=np.sqrt(out.isq / total_time),
         copper_energy=copper,
         bus_energy=bus,
         mechanical_work=mech,
         field_energy_end=w_field,
-        energy_residual=bus - copper - w_field - mech,
+        energy_residual=bus - copper - (w_field - field_start) - mech,
         torque_error_rms=math.sqrt(totals[drive.TOT_ERR2] / total_time),
         torque_reference_rms=math.sqrt(totals[drive.TOT_REF2] / total_time),
         psi_end=psi_end,
-        current_end=i_end,
+        current_end=end.current,
         theta_end=theta_end,
         speed_end=float(totals[drive.TOT_SPEED]),
         step=float(step),
         control_period=n_ctrl * float(step),
         output_period=n_bucket * float(step),
+        field_energy_start=field_start,
+        end_state=end,
     )
 
 
@@ -313,10 +540,27 @@ def tracking_flags(motor: MotorParams, run: MotorRun) -> BoolArray:
     band (the bus voltage is too low against the back-EMF at that speed) or the reference at
     the current limit.
     """
+    return bucket_flags(
+        motor,
+        run.torque_mean,
+        run.torque_reference_mean,
+        run.untracked_fraction,
+        run.clamped_fraction,
+    )
+
+
+def bucket_flags(
+    motor: MotorParams,
+    torque_mean: FloatArray,
+    torque_reference_mean: FloatArray,
+    untracked_fraction: FloatArray,
+    clamped_fraction: FloatArray,
+) -> BoolArray:
+    """:func:`tracking_flags` from the per-bucket arrays (any common shape)."""
     floor = TRACKING_FLOOR_FRACTION * drive_tables(motor).peak_phase_torque
-    err = np.abs(run.torque_mean - run.torque_reference_mean)
-    tol = TRACKING_TOLERANCE * np.maximum(np.abs(run.torque_reference_mean), floor)
-    at_limit = (run.untracked_fraction > LIMIT_FRACTION) | (run.clamped_fraction > LIMIT_FRACTION)
+    err = np.abs(torque_mean - torque_reference_mean)
+    tol = TRACKING_TOLERANCE * np.maximum(np.abs(torque_reference_mean), floor)
+    at_limit = (untracked_fraction > LIMIT_FRACTION) | (clamped_fraction > LIMIT_FRACTION)
     return np.asarray((err > tol) & at_limit, dtype=np.bool_)
 
 
