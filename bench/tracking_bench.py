@@ -2,7 +2,7 @@
 
 Run from the repository root:
 
-    PYTHONPATH=. .venv/bin/python bench/tracking_bench.py [--scenarios NAME ...] [--noise]
+    PYTHONPATH=. .venv/bin/python bench/tracking_bench.py [--scenarios NAME ...] [--noise] [--srm]
 
 For every scenario of ``examples/scenarios/`` (planned once with the default planner):
 
@@ -15,7 +15,13 @@ B. plant +20 % platform mass, +20 % platform inertia, wheel radius -3 %: open lo
    arrival delay, lowest speed scale, largest |T| and the share of time at the limit;
 C. rolling resistance C_rr = 0.03 (v_s = 1 mm/s) the plan does not know, closed loop with and
    without integral action: final error and the steady along-track lag in the cruise;
-D. (``--noise``) B again with 1 mm position noise (seed 0) and a 10 ms measurement delay.
+D. (``--noise``) B again with 1 mm position noise (seed 0) and a 10 ms measurement delay;
+E. (``--srm``) the switching-level SRM drives in the loop (:class:`tracking.SrmTorqueLoop`,
+   default motor, 1 us step) against twice the ideal loop's bounds: the nominal plant on the
+   scenario plans and on plans made with ``limits.motor_envelope`` (max |p - p_plan|, cross-
+   track, final error, arrival), the B plant (final, cross-track), C with integral action
+   (final); with the drives' largest delivered torque, largest period-mean torque, mean
+   tracking error, peak phase current and the share of flagged (untracked) buckets.
 
 The PASS/FAIL lines are the bounds of the issue (the nominal bound is 2 mm or the plan's own
 inconsistency where that is larger).
@@ -42,6 +48,7 @@ from tracking import (
     PlantPerturbation,
     Reference,
     SimulationOptions,
+    SrmTorqueLoop,
     closed_loop,
     compute_gains,
     kinematic_inconsistency,
@@ -66,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--scenarios", nargs="*", help="subset of scenario names")
     ap.add_argument("--noise", action="store_true", help="also run section D")
+    ap.add_argument("--srm", action="store_true", help="also run section E (SRM drives)")
     args = ap.parse_args(argv)
     names = args.scenarios or sorted(p.stem for p in SCENARIOS.glob("*.json"))
     t_start = time.perf_counter()
@@ -168,9 +176,103 @@ def main(argv: list[str] | None = None) -> int:
             SimulationOptions(position_noise=1e-3, measurement_delay=0.01),
         )
 
+    if args.srm:
+        _srm_section(planned, fails)
+
     print(f"\n{'PASS' if not fails else 'FAIL'} issue 6 bounds" + (f": {fails}" if fails else ""))
     print(f"total bench time {time.perf_counter() - t_start:.0f} s")
     return 0 if not fails else 1
+
+
+def _srm_section(planned: dict[str, tuple[PlanProblem, Any, Reference]], fails: list[str]) -> None:
+    """Section E: the SRM drives in the loop, bounds twice the ideal loop's."""
+
+    def run_srm(
+        problem: PlanProblem, ref: Reference, plant: Any, opts: ControllerOptions | None = None
+    ) -> tuple[Any, Any, float]:
+        t0 = time.perf_counter()
+        o = opts or ControllerOptions()
+        limit = problem.resolved().limits.motor_torque
+        g = compute_gains(ref, problem.robot, limit, o)
+        loop = SrmTorqueLoop(plant, problem.motor)
+        run = closed_loop(ref, g, problem.robot, plant, o, torque_loop=loop)
+        return run, loop.stats, time.perf_counter() - t0
+
+    def drive_cols(run: Any, stats: Any, limit: float) -> str:
+        flagged = float(np.sum(stats.flagged_buckets)) / max(2 * stats.buckets, 1)
+        return (
+            f"{(run.max_torque / limit - 1) * 100:+8.2f} "
+            f"{(float(np.max(stats.max_period_torque)) / limit - 1) * 100:+8.2f} "
+            f"{float(np.max(stats.mean_relative_error)) * 100:7.2f} "
+            f"{float(np.max(stats.peak_current)):7.2f} {flagged:8.2%}"
+        )
+
+    drive_head = f"{'max|T| %':>8s} {'period %':>8s} {'err %':>7s} {'peak A':>7s} {'flagged':>8s}"
+
+    def nominal(title: str, cases: dict[str, tuple[PlanProblem, Any, Reference]]) -> None:
+        print(f"\n== E. SRM drives in the loop, nominal plant, {title}")
+        print(
+            f"{'scenario':17s} {'dur s':>7s} {'max|p-p_plan| mm':>16s} {'max ct mm':>9s} "
+            f"{'final mm':>9s} {'arr s':>6s} {drive_head} {'run s':>6s}"
+        )
+        for name, (problem, _, ref) in cases.items():
+            run, stats, secs = run_srm(problem, ref, problem.robot)
+            inside = run.t <= ref.duration + 1e-9
+            d = run.states[inside, :2] - ref.state(run.t[inside])[:, :2]
+            dev = float(np.max(np.hypot(d[:, 0], d[:, 1])))
+            bound = 2.0 * max(2e-3, kinematic_inconsistency(ref))
+            limit = problem.resolved().limits.motor_torque
+            print(
+                f"{name:17s} {ref.duration:7.3f} {dev * 1e3:16.3f} "
+                f"{run.max_cross_track_error * 1e3:9.3f} {run.final_error * 1e3:9.4f} "
+                f"{run.arrival_time - ref.duration:+6.3f} {drive_cols(run, stats, limit)} "
+                f"{secs:6.1f}"
+            )
+            if run.max_cross_track_error > bound or run.final_error > 2e-3:
+                fails.append(
+                    f"{name} SRM nominal {title} ct {run.max_cross_track_error * 1e3:.1f} mm"
+                )
+
+    nominal("scenario plans", planned)
+    envelope_plans = {}
+    for name in planned:
+        body = _request(name)
+        body["limits"] = {**body["limits"], "motor_envelope": True}
+        ep = PlanProblem.from_request(body)
+        res = plan(ep)
+        if res.status.ok:
+            envelope_plans[name] = (ep, res, Reference.from_plan(res))
+        else:
+            print(f"{name}: envelope plan {res.status}: {res.message}")
+    nominal("plans with limits.motor_envelope", envelope_plans)
+
+    print("\n== E. SRM drives in the loop, plant +20 % m1, +20 % J1, r -3 %")
+    print(
+        f"{'scenario':17s} {'CL final mm':>11s} {'CL max ct mm':>12s} {'late s':>6s} "
+        f"{drive_head} {'run s':>6s}"
+    )
+    for name, (problem, _, ref) in planned.items():
+        run, stats, secs = run_srm(problem, ref, PERTURBED.apply(problem.robot))
+        limit = problem.limits.motor_torque
+        print(
+            f"{name:17s} {run.final_error * 1e3:11.3f} {run.max_cross_track_error * 1e3:12.3f} "
+            f"{run.arrival_time - ref.duration:6.2f} {drive_cols(run, stats, limit)} {secs:6.1f}"
+        )
+        if run.final_error > 0.04 or run.max_cross_track_error > 0.10 or run.diverged:
+            fails.append(f"{name} SRM perturbed")
+
+    print("\n== E. SRM drives in the loop, C_rr = 0.03 unknown to the plan, integral action")
+    print(f"{'scenario':17s} {'I final mm':>10s} {drive_head} {'run s':>6s}")
+    for name, (problem, _, ref) in planned.items():
+        if name not in ("straight-10m", "square-4m", "warehouse-aisles", "slalom-10"):
+            continue
+        run, stats, secs = run_srm(problem, ref, ROLLING.apply(problem.robot))
+        limit = problem.limits.motor_torque
+        print(
+            f"{name:17s} {run.final_error * 1e3:10.4f} {drive_cols(run, stats, limit)} {secs:6.1f}"
+        )
+        if run.final_error > 0.02:
+            fails.append(f"{name} SRM rolling")
 
 
 if __name__ == "__main__":

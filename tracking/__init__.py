@@ -14,6 +14,9 @@ Public API:
 - :func:`track` -> :class:`Comparison`: closed and open loop of a plan on a perturbed plant;
   :func:`closed_loop`, :func:`open_loop` -> :class:`RunResult`.
 - :class:`TrackingController`: the controller itself, period by period.
+- Torque loops (:class:`TorqueLoop`): :class:`IdealTorqueLoop` (the default) and
+  :class:`SrmTorqueLoop`, the switching-level SRM drives of :mod:`model.srm` co-simulated
+  period by period.
 - Options: :class:`ControllerOptions`, :class:`Weights`, :class:`PlantPerturbation`,
   :class:`SimulationOptions`.
 """
@@ -24,10 +27,10 @@ from tracking.metrics import PathErrors, kinematic_inconsistency, path_errors
 from tracking.options import ControllerOptions, PlantPerturbation, SimulationOptions, Weights
 from tracking.plant import IdealTorqueLoop, Plant, TorqueLoop
 from tracking.reference import Reference
-from tracking.simulate import SRM_UNAVAILABLE, Comparison, RunResult, closed_loop, open_loop, track
+from tracking.simulate import Comparison, RunResult, closed_loop, open_loop, track
+from tracking.srm_loop import SrmLoopStats, SrmTorqueLoop
 
 __all__ = [
-    "SRM_UNAVAILABLE",
     "STATE_NAMES",
     "STATE_UNITS",
     "Command",
@@ -41,6 +44,8 @@ __all__ = [
     "Reference",
     "RunResult",
     "SimulationOptions",
+    "SrmLoopStats",
+    "SrmTorqueLoop",
     "TorqueLoop",
     "TrackingController",
     "Weights",

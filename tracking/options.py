@@ -201,8 +201,8 @@ class SimulationOptions(BaseModel):
     white Gaussian noise on the measured x and y [m] (seeded by ``seed``); measurement_delay:
     the controller sees the state this long ago [s] (rounded to plant steps);
     torque_loop: ``ideal`` (the motor delivers the saturated command) or ``srm`` (the
-    switching-level drive of :mod:`model.srm`; not available yet, see
-    :data:`tracking.simulate.SRM_UNAVAILABLE`); divergence_distance: the closed-loop run stops
+    switching-level drives of :mod:`model.srm`, 1 us step, co-simulated period by period:
+    :class:`tracking.srm_loop.SrmTorqueLoop`); divergence_distance: the closed-loop run stops
     (and is flagged ``diverged``) when the position error exceeds it [m].
     """
 

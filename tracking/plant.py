@@ -12,10 +12,9 @@ loop delivers. RK4's local error is O(h_p^5); at h_p = 1 ms it is far below the 
 errors of interest (checked against CVODES in the tests).
 
 Torque loops (:class:`TorqueLoop`): :class:`IdealTorqueLoop` delivers the (saturated)
-command exactly. A switching-level SRM drive can be put in the loop by implementing the same
-protocol; :mod:`model.srm` offers ``run_motor``/``simulate_drives`` over a whole trajectory
-but not (yet) a resumable state (phase flux linkages, hysteresis modes) between calls, which a
-period-by-period co-simulation needs; see ``docs/tracking.md``.
+command exactly; :class:`tracking.srm_loop.SrmTorqueLoop` puts the switching-level SRM drives
+of :mod:`model.srm` in the loop, advanced period by period with their state carried over
+(``docs/tracking.md``).
 """
 
 from __future__ import annotations

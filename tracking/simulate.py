@@ -2,11 +2,13 @@
 
 Closed loop (:func:`closed_loop`): the controller of :mod:`tracking.controller` sampled at
 f_c (default 100 Hz), its feedback held over each period (zero-order hold), the torque loop
-(ideal by default) delivering sat(T_ff(tau(t)) + u_k) at the RK4 substep nodes of
-:mod:`tracking.plant` (default 1 kHz). The controller measures the plant state
-``measurement_delay`` ago (rounded to substeps; the initial state before t = 0), with white
-Gaussian noise of standard deviation ``position_noise`` on x and y (NumPy's PCG64 generator,
-seeded). The run covers [0, t_f + settle_time].
+delivering sat(T_ff(tau(t)) + u_k) at the RK4 substep nodes of :mod:`tracking.plant`
+(default 1 kHz): ideal by default, or the switching-level SRM drives
+(:class:`tracking.srm_loop.SrmTorqueLoop`, ``SimulationOptions(torque_loop="srm")``). The
+controller measures the plant state ``measurement_delay`` ago (rounded to substeps; the
+initial state before t = 0), with white Gaussian noise of standard deviation
+``position_noise`` on x and y (NumPy's PCG64 generator, seeded). The run covers
+[0, t_f + settle_time].
 
 Open loop (:func:`open_loop`): the plan's torque samples alone, linearly interpolated, through
 ``model.direct.simulate`` (CVODES) with the plant's parameters; after t_f the torque is zero
@@ -28,6 +30,7 @@ import numpy as np
 from model.direct import simulate as direct_simulate
 from model.dynamics import FloatArray
 from model.params import RobotParams
+from model.srm import MotorParams
 from planners import PlanResult
 from tracking.controller import TrackingController
 from tracking.lqr import Gains, compute_gains
@@ -35,12 +38,7 @@ from tracking.metrics import path_errors
 from tracking.options import ControllerOptions, PlantPerturbation, SimulationOptions
 from tracking.plant import IdealTorqueLoop, Plant, TorqueLoop
 from tracking.reference import Reference
-
-SRM_UNAVAILABLE = (
-    "torque_loop 'srm' needs a switching-level drive that can be advanced period by period "
-    "(phase flux linkages, currents and hysteresis states carried between calls); model.srm "
-    "simulates whole trajectories from de-energised phases only. Pass a TorqueLoop instead."
-)
+from tracking.srm_loop import SrmTorqueLoop
 
 #: |T_i| >= (1 - AT_LIMIT_TOL) T_max counts as "at the limit" in ``saturation_share``.
 AT_LIMIT_TOL = 1e-3
@@ -158,6 +156,7 @@ def closed_loop(
     *,
     torque_loop: TorqueLoop | None = None,
     initial_state: FloatArray | None = None,
+    motor: MotorParams | None = None,
 ) -> RunResult:
     """Simulate the tracking controller on the plant ``plant_params`` (see module docstring).
 
@@ -167,15 +166,23 @@ def closed_loop(
         model: the planning model's parameters (the controller's model).
         plant_params: the simulated robot's parameters.
         controller: controller options (those the gains were computed with).
-        simulation: plant step, noise, delay, settle time.
-        torque_loop: the torque loop; ideal by default.
+        simulation: plant step, noise, delay, settle time, torque loop.
+        torque_loop: the torque loop; when None, ``simulation.torque_loop`` picks it:
+            ``ideal`` (:class:`IdealTorqueLoop`) or ``srm`` (a new :class:`SrmTorqueLoop` on
+            ``plant_params`` with ``motor``, its drives de-energised at t = 0).
         initial_state: (5,) plant state at t = 0; the plan's initial state by default.
+        motor: the SRM of both wheels for ``torque_loop="srm"``; the default profile when
+            None (``model/data/default_motor.json``, the planner's default motor too).
     """
     copts = controller or ControllerOptions()
     sopts = simulation or SimulationOptions()
-    if torque_loop is None and sopts.torque_loop == "srm":
-        raise NotImplementedError(SRM_UNAVAILABLE)
-    loop = torque_loop or IdealTorqueLoop()
+    loop: TorqueLoop
+    if torque_loop is not None:
+        loop = torque_loop
+    elif sopts.torque_loop == "srm":
+        loop = SrmTorqueLoop(plant_params, motor)
+    else:
+        loop = IdealTorqueLoop()
     h = gains.period
     limit = gains.torque_limit
     plant = Plant(plant_params, h, sopts.plant_step)
@@ -313,6 +320,7 @@ def track(
     simulation: SimulationOptions | None = None,
     *,
     torque_loop: TorqueLoop | None = None,
+    motor: MotorParams | None = None,
 ) -> Comparison:
     """Closed and open loop of ``plan`` on the plant ``perturbation.apply(robot)``.
 
@@ -322,13 +330,15 @@ def track(
         torque_limit: T_max [N m] (the plan's ``limits.motor_torque``).
         perturbation: how the plant differs from ``robot`` (identity by default).
         controller, simulation: options.
-        torque_loop: the closed loop's torque loop (ideal by default).
+        torque_loop: the closed loop's torque loop (by default the one
+            ``simulation.torque_loop`` names, see :func:`closed_loop`).
+        motor: the SRM for ``simulation.torque_loop="srm"`` (default profile when None).
     """
     ref = Reference.from_plan(plan)
     copts = controller or ControllerOptions()
     sopts = simulation or SimulationOptions()
     plant = (perturbation or PlantPerturbation()).apply(robot)
     g = compute_gains(ref, robot, torque_limit, copts)
-    cl = closed_loop(ref, g, robot, plant, copts, sopts, torque_loop=torque_loop)
+    cl = closed_loop(ref, g, robot, plant, copts, sopts, torque_loop=torque_loop, motor=motor)
     ol = open_loop(ref, plant, torque_limit, sopts.settle_time, g.period)
     return Comparison(closed_loop=cl, open_loop=ol, plant=plant, gains=g)

@@ -20,14 +20,15 @@ from model.dynamics import state_derivative, wheel_torques_for
 from model.params import RobotParams, default_robot
 from tests.tracking.conftest import PERTURBED, Planned
 from tracking import (
-    SRM_UNAVAILABLE,
     STATE_NAMES,
     Comparison,
     ControllerOptions,
     Plant,
     PlantPerturbation,
     Reference,
+    RunResult,
     SimulationOptions,
+    SrmTorqueLoop,
     TrackingController,
     closed_loop,
     compute_gains,
@@ -264,18 +265,68 @@ def test_options_validate() -> None:
     assert PlantPerturbation().apply(ROBOT) == ROBOT
 
 
-def test_srm_torque_loop_is_a_documented_hook(planned: dict[str, Planned]) -> None:
-    p = planned["straight-10m"]
-    g = compute_gains(p.reference, p.problem.robot, p.torque_limit)
-    with pytest.raises(NotImplementedError, match=r"period by period"):
-        closed_loop(
-            p.reference,
-            g,
-            p.problem.robot,
-            p.problem.robot,
-            simulation=SimulationOptions(torque_loop="srm"),
+def test_srm_torque_loop_delivers_bucket_means_at_the_nodes() -> None:
+    """The SRM drives in the loop: node values are the half-substep means of the drives,
+    averaged over one substep around each node, and the RK4 (Simpson) impulse of a period is
+    the drives' own integral of the torque over it."""
+    loop = SrmTorqueLoop(ROBOT)
+    state = np.array([0.0, 0.0, 0.0, 1.0, 0.5])  # V = 1 m/s, omega = 0.5 rad/s
+    n, r, l = ROBOT.gear_ratio, ROBOT.wheel_radius, ROBOT.half_track
+    np.testing.assert_allclose(
+        loop.motor_speeds(state), [n * (1.0 - 0.5 * l) / r, n * (1.0 + 0.5 * l) / r]
+    )
+    h, n_sub = 0.01, 10
+    hp = h / n_sub
+    offsets = np.arange(2 * n_sub + 1) * (hp / 2)
+    command = np.vstack([np.full(2 * n_sub + 1, 0.3), np.linspace(-0.2, -0.25, 2 * n_sub + 1)])
+    for k in range(5):
+        delivered = loop.deliver(k * h, k * h + offsets, command, state)
+        step = loop.last
+        assert step is not None
+        b = step.motor_torque_mean
+        assert b.shape == (2, 2 * n_sub)
+        np.testing.assert_array_equal(delivered[:, 0], b[:, 0])
+        np.testing.assert_array_equal(delivered[:, -1], b[:, -1])
+        np.testing.assert_allclose(delivered[:, 1:-1], 0.5 * (b[:, :-1] + b[:, 1:]), rtol=1e-15)
+        simpson = sum(
+            hp * (delivered[:, 2 * j] + 4 * delivered[:, 2 * j + 1] + delivered[:, 2 * j + 2]) / 6
+            for j in range(n_sub)
         )
-    assert "model.srm" in SRM_UNAVAILABLE
+        np.testing.assert_allclose(simpson, np.sum(b, axis=1) * hp / 2, rtol=1e-12)
+    # after the first period (the phases start de-energised) the mean follows the command
+    mean = np.mean(delivered, axis=1)
+    print(f"SRM loop at 1 m/s, 0.5 rad/s: mean delivered {mean} N m for (0.3, -0.225) N m")
+    np.testing.assert_allclose(mean, [0.3, -0.225], rtol=0.03)
+    assert loop.stats.periods == 5
+    assert np.all(loop.stats.peak_current <= loop.motor.current_limit)
+    with pytest.raises(ValueError, match="drives are at"):
+        loop.deliver(0.0, offsets, command, state)  # out of order
+    with pytest.raises(ValueError, match="nodes"):
+        loop.deliver(5 * h, 5 * h + offsets[:-1], command[:, :-1], state)
+
+
+def test_srm_torque_loop_option_closes_the_loop() -> None:
+    """``SimulationOptions(torque_loop="srm")`` runs the switching-level drives in the loop."""
+    ref = circle_reference(ROBOT, duration=3.0)
+    limit = 0.6
+    g = compute_gains(ref, ROBOT, limit)
+    ideal = closed_loop(ref, g, ROBOT, ROBOT)
+    srm = closed_loop(ref, g, ROBOT, ROBOT, simulation=SimulationOptions(torque_loop="srm"))
+
+    def distance(run: RunResult) -> float:
+        inside = run.t <= ref.duration + 1e-9
+        d = run.states[inside, :2] - ref.state(run.t[inside])[:, :2]
+        return float(np.max(np.hypot(d[:, 0], d[:, 1])))
+
+    print(
+        f"circle, SRM drives in the loop: max cross-track "
+        f"{srm.max_cross_track_error * 1e3:.3f} mm (ideal {ideal.max_cross_track_error * 1e3:.3f}"
+        f" mm), max |p - p_ref| {distance(srm) * 1e3:.3f} mm (ideal "
+        f"{distance(ideal) * 1e3:.3f} mm)"
+    )
+    assert not np.array_equal(srm.torques, ideal.torques)  # really another torque loop
+    assert srm.max_cross_track_error <= 2 * max(ideal.max_cross_track_error, 1e-3)
+    assert distance(srm) <= 2 * max(distance(ideal), 1e-3)
 
 
 class WeakTorqueLoop:
