@@ -9,7 +9,7 @@ perturbation, ``controller`` and ``simulation`` options. Out: ``closed_loop`` an
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -113,8 +113,8 @@ class PlantIn(RequestModel):
 
 
 class SimulationIn(RequestModel):
-    """Closed-loop simulation options; the torque loop is ideal (the SRM drive cannot be
-    co-simulated period by period yet)."""
+    """Closed-loop simulation options, the torque loop among them: ``ideal`` (the motor
+    delivers the saturated command) or ``srm`` (the switching-level SRM drives in the loop)."""
 
     plant_step: float = Field(
         default=1e-3, ge=1e-4, le=0.01, allow_inf_nan=False, description="RK4 step [s]"
@@ -133,6 +133,14 @@ class SimulationIn(RequestModel):
         default=0.0, ge=0.0, le=0.2, allow_inf_nan=False, description="[s]"
     )
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="noise generator seed")
+    torque_loop: Literal["ideal", "srm"] = Field(
+        default="ideal",
+        description="ideal: the motors deliver the saturated command; srm: the switching-level "
+        "SRM drives (the plan_request's motor, else the default motor; 1 us step) are "
+        "co-simulated period by period and deliver their mean torque, about 0.2-0.3 s of "
+        "computation per simulated second; the closed loop may then simulate at most the "
+        "server's currents_max_duration (413 beyond)",
+    )
 
 
 class TrackRequest(RequestModel):

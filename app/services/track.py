@@ -22,6 +22,7 @@ from app.services.robot import robot_for
 from app.services.validation import validation_problem
 from app.workers.protocol import WorkerConfig
 from model.params import PARAM_ORDER, RobotParams
+from model.srm import MotorParams
 from planners import plan
 from tracking import (
     Gains,
@@ -29,6 +30,7 @@ from tracking import (
     Reference,
     RunResult,
     SimulationOptions,
+    SrmTorqueLoop,
     closed_loop,
     compute_gains,
     open_loop,
@@ -75,6 +77,7 @@ def simulation_options(s: SimulationIn) -> SimulationOptions:
         position_noise=s.position_noise,
         measurement_delay=s.measurement_delay,
         seed=s.seed,
+        torque_loop=s.torque_loop,
     )
 
 
@@ -147,8 +150,10 @@ def run_track(
     request = task.request
     warnings: list[str] = []
     t0 = time.perf_counter()
+    motor: MotorParams | None = None
     if request.plan_request is not None:
         problem = plan_problem(request.plan_request)
+        motor = problem.motor
         result = plan(problem, time_limit=time_limit)
         if not result.status.ok:
             raise _failure(result, time_limit)
@@ -187,12 +192,23 @@ def run_track(
             config.max_samples,
             "controller.rate",
         )
+    srm_loop: SrmTorqueLoop | None = None
+    if sopts.torque_loop == "srm":
+        span = (1.0 + sopts.max_delay) * reference.duration + sopts.settle_time
+        if span > config.currents_max_duration:
+            raise too_large(
+                f"with torque_loop 'srm' the closed loop may simulate {span:.4g} s of the drives, "
+                f"more than {config.currents_max_duration:.4g} s",
+                int(config.currents_max_duration),
+                "simulation.torque_loop",
+            )
+        srm_loop = SrmTorqueLoop(plant, motor)
     t1 = time.perf_counter()
     try:
         with np.errstate(all="ignore"):
             gains = compute_gains(reference, robot, limit, copts)
             t2 = time.perf_counter()
-            cl = closed_loop(reference, gains, robot, plant, copts, sopts)
+            cl = closed_loop(reference, gains, robot, plant, copts, sopts, torque_loop=srm_loop)
             t3 = time.perf_counter()
             ol = open_loop(reference, plant, limit, sopts.settle_time, gains.period)
             t4 = time.perf_counter()
@@ -213,6 +229,13 @@ def run_track(
         )
     if cl.diverged:
         warnings.append("the closed loop diverged: the position error exceeded 5 m")
+    if srm_loop is not None and srm_loop.stats.buckets > 0:
+        share = float(np.max(srm_loop.stats.flagged_buckets)) / srm_loop.stats.buckets
+        if share > 0.0:
+            warnings.append(
+                f"the SRM drives could not deliver their torque reference in {share:.2%} of the "
+                "0.5 ms buckets (back-EMF at speed or the current limit; see docs/srm.md)"
+            )
     body: dict[str, Any] = {
         "plan_duration": scalar(reference.duration),
         "torque_limit": scalar(limit),

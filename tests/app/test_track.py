@@ -8,8 +8,11 @@ from typing import Any
 import httpx
 import pytest
 
+from app.core.errors import ProblemError
 from app.schemas.common import Problem
-from app.schemas.track import TrackResponse
+from app.schemas.track import TrackRequest, TrackResponse
+from app.services.track import build_track_task, run_track
+from app.workers.protocol import WorkerConfig
 from tests.app.conftest import report, scenario
 
 PROBLEM = "application/problem+json"
@@ -86,3 +89,38 @@ def test_track_validation(client: httpx.Client) -> None:
     body = {"plan_request": sq, "controller": {"rate": 5}}
     p = _problem(client.post("/v1/track", json=body), 422, "validation_error")
     assert [e.field for e in p.errors or []] == ["controller.rate"]
+
+
+def test_track_with_the_srm_drives_in_the_loop(client: httpx.Client) -> None:
+    body = {
+        "plan_request": {**scenario("straight-10m"), "currents": False},
+        "plant": WRONG_MODEL,
+        "simulation": {"torque_loop": "srm"},
+    }
+    r = client.post("/v1/track", json=body)
+    assert r.status_code == 200, r.text
+    out = TrackResponse.model_validate(r.json())
+    cl = out.closed_loop
+    report(
+        f"POST /v1/track straight-10m, wrong model, SRM drives in the loop: closed loop final "
+        f"{cl.final_error * 1e3:.3f} mm, max |T| {cl.max_torque:.4f} N m, closed loop "
+        f"{out.timing.closed_loop_seconds:.2f} s"
+    )
+    assert cl.final_error <= 0.04 and cl.max_cross_track_error <= 0.10
+    # the drives' mean torque, not the command: above the limit by no more than their tolerance
+    assert out.torque_limit < cl.max_torque <= out.torque_limit * 1.05
+
+
+def test_track_srm_run_length_is_capped() -> None:
+    """The switching-level co-simulation may cover at most currents_max_duration seconds."""
+    request = TrackRequest.model_validate(
+        {
+            "plan_request": {**scenario("straight-10m"), "currents": False},
+            "simulation": {"torque_loop": "srm"},
+        }
+    )
+    task = build_track_task(request, 200_000)
+    with pytest.raises(ProblemError) as info:
+        run_track(task, 10.0, WorkerConfig(warmup=False, currents_max_duration=10.0))
+    assert info.value.status == 413
+    assert "torque_loop" in str(info.value.detail)
