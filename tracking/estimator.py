@@ -48,6 +48,9 @@ class GainEstimator:
         period: controller period h [s].
         forget_time: T_forget [s] of the exponential forgetting.
         dead_band: |rho - 1| below this counts as 1 (the model is taken as right) [-].
+            0.2 %: a torque loop weaker than the model by more than that (the SRM drives
+            deliver their command to about 0.3 % on average) must slow the reference on a
+            plan at the torque limit, where the feedback has no torque left.
         p_max: bound on the covariance's diagonal [-].
     """
 
@@ -56,7 +59,7 @@ class GainEstimator:
         robot: RobotParams,
         period: float,
         forget_time: float = 3.0,
-        dead_band: float = 0.02,
+        dead_band: float = 0.002,
         p_max: float = 100.0,
     ) -> None:
         self.p = robot.vector()

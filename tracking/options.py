@@ -106,7 +106,7 @@ class ControllerOptions(BaseModel):
     )
     governor: bool = True
     governor_gain: Annotated[float, Field(ge=0.0, le=1000.0, allow_inf_nan=False)] = Field(
-        default=10.0, description="k_g [1/s]"
+        default=3.0, description="k_g [1/s]"
     )
     governor_length: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
         default=0.25, description="L: length that weighs heading against position [m]"
