@@ -2,11 +2,10 @@
 
 - Nominal plant, ideal torque loop: the closed-loop path within 2 mm of the plan at every
   sample. The comparison is time-indexed (the robot's position at t against the plan's at
-  t), which is stronger than a path distance. Where the plan itself is not kinematically
-  consistent to 2 mm (its positions disagree with the integral of its own V (cos psi,
-  sin psi) by more than that within half a second, see
-  :func:`tracking.kinematic_inconsistency`), no physical robot can follow the samples to
-  2 mm; the bound there is the plan's own inconsistency, and the test says so.
+  t), which is stronger than a path distance. It needs plans whose positions agree with the
+  integral of their own V (cos psi, sin psi) (:func:`tracking.kinematic_inconsistency`); the
+  planner refines its mesh until they do to 1.5 mm per 0.5 s
+  (``planners.checks.inconsistent_segments``), and the test checks that too.
 - Plant +20 % platform mass, +20 % platform inertia, wheel radius -3 %: the open-loop error
   at the goal is reported (and large), the closed-loop final error <= 2 cm, the largest
   cross-track error <= 5 cm, and the torques never beyond the limit.
@@ -17,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from planners.checks import CONSISTENCY_TOLERANCE
 from tests.tracking.conftest import SCENARIOS, Planned
 from tracking import Comparison, RunResult, kinematic_inconsistency
 
@@ -37,7 +37,8 @@ def test_nominal_within_2mm_of_plan(
     dev = np.hypot(*(run.states[inside, :2] - ref[:, :2]).T)
     worst = float(np.max(dev))
     own = kinematic_inconsistency(p.reference, 0.5)
-    bound = max(NOMINAL_BOUND, own)
+    bound = NOMINAL_BOUND
+    assert own <= CONSISTENCY_TOLERANCE * (1 + 1e-6), own
     print(
         f"{name}: nominal max |p(t) - p_plan(t)| = {worst * 1e3:.3f} mm, max cross-track "
         f"{run.max_cross_track_error * 1e3:.3f} mm, final {run.final_error * 1e3:.4f} mm; "
@@ -49,16 +50,6 @@ def test_nominal_within_2mm_of_plan(
     assert abs(run.arrival_time - tf) <= 0.05
     assert run.final_error <= 1e-3
     assert not run.diverged
-
-
-def test_nominal_bound_is_the_issues_where_the_plan_allows(
-    planned: dict[str, Planned], nominal_runs: dict[str, RunResult]
-) -> None:
-    """The 2 mm of the issue holds outright on every plan that is itself consistent to it."""
-    consistent = [n for n in SCENARIOS if kinematic_inconsistency(planned[n].reference) <= 2e-3]
-    assert len(consistent) >= 4, consistent
-    for name in consistent:
-        assert nominal_runs[name].max_cross_track_error <= NOMINAL_BOUND, name
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
