@@ -11,28 +11,29 @@ ideal loop's:
   final error <= 4 cm, largest cross-track error <= 10 cm;
 - unknown rolling resistance C_rr = 0.03, with integral action: final error <= 2 cm
   (straight-10m only, to keep the run time down; the ideal test also runs square-4m);
-- nominal plant: the path within 4 mm of the plan (2 x the ideal loop's 2 mm, or 2 x the
-  plan's own kinematic inconsistency where that is larger), as the largest cross-track error
-  on the session plans of every scenario but the two long routes (long-route-30,
-  warehouse-aisles: 37 and 34 s of plan, left to ``bench/tracking_bench.py --srm`` to keep the
-  run time down), and as the time-indexed distance |p(t) - p_plan(t)| on plans made with
-  ``limits.motor_envelope`` (square-4m, slalom-10).
+- nominal plant: the path within 4 mm of the plan (2 x the ideal loop's 2 mm), as the
+  largest cross-track error on the session plans of every scenario and on every scenario
+  planned with ``limits.motor_envelope`` (the plans meant for this drive), the latter also
+  arriving within 2 x 0.05 s of the plan's clock.
 
-Why the time-indexed distance only on envelope plans: the scenario plans are planned without
-the drive's torque-speed envelope and ask for up to 0.6-0.8 N m of braking with the outer
-wheel's motor at 200-290 rad/s, where this drive's braking envelope is far lower (0.60 N m at
-167 rad/s and falling, ``docs/srm.md``). The drive then brakes less than commanded, the
-controller's time governor re-times the reference (square-4m: 4 ms, 6 mm behind the plan's
-clock; long-route-30: 0.37 s) and the robot stays on the path, but not on the plan's clock.
-On plans inside the envelope the robot keeps to the clock too.
+Why the clock only on envelope plans, and the one known exception: the scenario plans are
+planned without the drive's torque-speed envelope and ask for up to 0.6-0.8 N m of braking
+with the outer wheel's motor at 200-290 rad/s, where this drive's braking envelope is far
+lower (0.60 N m at 167 rad/s and falling, ``docs/srm.md``). The drive then brakes less than
+commanded and the controller's time governor re-times the reference: the robot stays on the
+path but not on the plan's clock (long-route-30: 0.4 mm off the path, 0.5 s late).
+warehouse-aisles asks for 3.7 x the drive's braking envelope at 276 rad/s in its aisle
+turns, and there no controller can keep the path: 24 mm (strict ``xfail``; its envelope
+plan is followed to 0.6 mm). On plans inside the envelope the robot keeps to the path and
+nearly to the clock (the 0.2 % dead band re-times a plan at the limit by a few tens of ms
+for the drive's 0.3-1 % shortfall).
 
-staircase-tight, a plan at the torque limit 78 % of the time, went 124 mm off the path here
-until the controller's estimator dead band came down from 2 % to 0.2 % and the governor gain
-k_g from 10 to 3 /s: the drive delivers its command to 0.3 % on average, and a torque loop
-that much weaker was inside the old dead band, so nothing slowed the reference while the
-feedback had no torque left (the ideal loop at 99.5 % of the command: 46 mm then, 0.08 mm
-now). (warehouse-aisles, not run here, brakes at up to 287 rad/s, 3.6 x the drive's braking
-envelope, in the aisle turns; see docs/tracking.md.)
+staircase-tight, a plan at 99 % or more of the torque limit 98 % of the time, went 124 mm
+off the path here until the controller's estimator dead band came down from 2 % to 0.2 % and
+the governor gain k_g from 10 to 3 /s: the drive delivers its command to 0.3 % on average,
+and a torque loop that much weaker was inside the old dead band, so nothing slowed the
+reference while the feedback had no torque left (the ideal loop at 99.5 % of the command: 46
+mm then, 0.08 mm now).
 
 Torques: the controller's command is saturated at T_max. What the drive delivers may exceed
 it by the drive's own tolerances: every period's mean within 3 % of T_max above the period's
@@ -40,8 +41,8 @@ mean command (the drive's validated accuracy over 10 ms buckets, ``docs/srm.md``
 phase currents within the current limit. Every delivered node value is a mean over half a
 substep (0.5 ms), which still carries the hysteresis controller's torque ripple: those are
 held within twice ``TRACKING_TOLERANCE`` (10 % of T_max; up to +7.7 % observed on staircase-
-tight, where the plan sits at the limit 78 % of the time), the issue's factor 2 applied to
-the drive's tracking-flag tolerance.
+tight, a plan at the limit almost throughout), the issue's factor 2 applied to the drive's
+tracking-flag tolerance.
 """
 
 from __future__ import annotations
@@ -64,7 +65,6 @@ from tracking import (
     SrmTorqueLoop,
     closed_loop,
     compute_gains,
-    kinematic_inconsistency,
 )
 
 FACTOR = 2.0
@@ -76,10 +76,13 @@ INTEGRAL_BOUND = FACTOR * 0.01  # m
 ARRIVAL_BOUND = FACTOR * 0.05  # s
 PERIOD_TOLERANCE = 0.03  # of T_max, the drive's accuracy over 10 ms
 ROLLING = PlantPerturbation(rolling_resistance=0.03, rolling_smoothing_speed=1e-3)
-ENVELOPE_SCENARIOS = ("square-4m", "slalom-10")
+ENVELOPE_SCENARIOS = SCENARIOS
 
-NOMINAL_SCENARIOS = tuple(n for n in SCENARIOS if n not in ("long-route-30", "warehouse-aisles"))
-KNOWN: dict[str, str] = {}
+NOMINAL_SCENARIOS = SCENARIOS
+KNOWN: dict[str, str] = {
+    "warehouse-aisles": "its plan brakes at 3.7 x the drive's braking envelope at 276 rad/s "
+    "in the aisle turns: 24 mm off the path (0.6 mm on its envelope plan)",
+}
 
 
 @dataclass(frozen=True)
@@ -125,7 +128,7 @@ def check_torques(name: str, r: SrmRun, limit: float) -> None:
 
 def _known(names: tuple[str, ...] | list[str]) -> list[object]:
     return [
-        pytest.param(n, marks=pytest.mark.xfail(strict=False, reason=KNOWN[n])) if n in KNOWN else n
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=KNOWN[n])) if n in KNOWN else n
         for n in names
     ]
 
@@ -209,8 +212,7 @@ def test_srm_nominal_path_within_4mm(
 ) -> None:
     p, r = planned[name], srm_nominal[name]
     run = r.run
-    own = kinematic_inconsistency(p.reference, 0.5)
-    bound = FACTOR * max(2e-3, own)
+    bound = NOMINAL_BOUND
     print(
         f"{name}: SRM in the loop, nominal: max cross-track "
         f"{run.max_cross_track_error * 1e3:.3f} mm (bound {bound * 1e3:.2f} mm), final "
@@ -238,8 +240,7 @@ def test_srm_nominal_keeps_to_an_envelope_plan(
     run = r.run
     tf = p.reference.duration
     worst = _time_indexed(p.reference, run)
-    own = kinematic_inconsistency(p.reference, 0.5)
-    bound = FACTOR * max(2e-3, own)
+    bound = NOMINAL_BOUND
     print(
         f"{name} (envelope plan, {tf:.3f} s): SRM in the loop, nominal: max |p(t) - p_plan(t)| "
         f"{worst * 1e3:.3f} mm, max cross-track {run.max_cross_track_error * 1e3:.3f} mm "
