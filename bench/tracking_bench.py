@@ -23,8 +23,9 @@ E. (``--srm``) the switching-level SRM drives in the loop (:class:`tracking.SrmT
    (final); with the drives' largest delivered torque, largest period-mean torque, mean
    tracking error, peak phase current and the share of flagged (untracked) buckets.
 
-The PASS/FAIL lines are the bounds of the issue (the nominal bound is 2 mm or the plan's own
-inconsistency where that is larger).
+The PASS/FAIL lines are the bounds of the issue (nominal: 2 mm, time-indexed; the plans are
+consistent with their own kinematics to 1.5 mm per 0.5 s, which the planner ensures and the
+table shows).
 """
 
 from __future__ import annotations
@@ -111,10 +112,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{run.max_cross_track_error * 1e3:9.3f} {run.rms_cross_track_error * 1e3:9.3f} "
             f"{run.final_error * 1e3:9.4f} {own * 1e3:15.3f} {time.perf_counter() - t0:6.1f}"
         )
-        if dev > max(2e-3, own):
+        if dev > 2e-3:
             fails.append(f"{name} nominal {dev * 1e3:.3f} mm")
-        elif dev > 2e-3:
-            print(f"  {name}: above 2 mm, within the plan's own inconsistency")
 
     def wrong_model(section: str, sim: SimulationOptions) -> None:
         print(f"\n== {section}: plant +20 % m1, +20 % J1, r -3 %")
@@ -220,7 +219,7 @@ def _srm_section(planned: dict[str, tuple[PlanProblem, Any, Reference]], fails: 
             inside = run.t <= ref.duration + 1e-9
             d = run.states[inside, :2] - ref.state(run.t[inside])[:, :2]
             dev = float(np.max(np.hypot(d[:, 0], d[:, 1])))
-            bound = 2.0 * max(2e-3, kinematic_inconsistency(ref))
+            bound = 2.0 * 2e-3
             limit = problem.resolved().limits.motor_torque
             print(
                 f"{name:17s} {ref.duration:7.3f} {dev * 1e3:16.3f} "
