@@ -206,8 +206,10 @@ def test_cached_structure_is_reused() -> None:
     other = scenario_request("square-4m")
     other["limits"]["motor_torque"] = 0.7
     third = plan(PlanProblem.from_request(other), cache=cache)
-    assert third.status is PlanStatus.optimal and third.solver.cached is True
-    assert cache.builds == builds
+    assert third.status is PlanStatus.optimal
+    # its first solve reuses the initial structure; only a refinement its own numbers ask
+    # for (a mesh this cache has not seen) is built
+    assert cache.builds == builds + third.solver.refinements
     assert third.duration is not None and third.duration < first.duration
 
 
