@@ -80,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     print(
         f"tracking bench {dt.datetime.now().isoformat(timespec='seconds')} | python "
-        f"{platform.python_version()} casadi {ca.__version__} | {platform.machine()} | load "
-        f"average {os.getloadavg()[0]:.2f}"
+        f"{platform.python_version()} casadi {ca.CasadiMeta.version()} | "
+        f"{platform.machine()} | load average {os.getloadavg()[0]:.2f}"
     )
     fails: list[str] = []
     planned = {}
