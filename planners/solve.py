@@ -212,7 +212,7 @@ def _optimise(
                 solve_seconds=solve_s,
                 iterations=iters,
                 build_seconds=build_s,
-                cached=cached_all and best.cached,
+                cached=cached_all,
             )
         out = _Outcome(
             run, sol, tr, cached_all, build_s, refinements, dense, solves, solve_s, iters
