@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from model.dynamics import FloatArray
 from planners.problem import PlanProblem
@@ -87,9 +88,16 @@ def mesh_limited_segments(layout: Layout, lam_g: FloatArray, w: FloatArray) -> s
     seg = layout.segment_of_interval()
     gain = np.maximum(-lam, 0.0) * H_MIN_FRACTION * layout.nominal_fractions() * tau[seg] / 2
     per_seg = np.bincount(seg, weights=gain, minlength=layout.n_segments)
-    total = float(per_seg.sum())
-    if total <= MESH_GAIN_TOLERANCE * float(tau.sum()):
+    return segments_holding_half(per_seg, MESH_GAIN_TOLERANCE * float(tau.sum()))
+
+
+def segments_holding_half(per_segment: ArrayLike, threshold: float) -> set[int]:
+    """The largest contributors of ``per_segment`` (S,) that together hold at least half of
+    its sum, or none if the sum is at most ``threshold``."""
+    per_segment = np.asarray(per_segment, dtype=float)
+    total = float(np.sum(per_segment))
+    if total <= threshold:
         return set()
-    order = np.argsort(per_seg)[::-1]
-    share = np.cumsum(per_seg[order]) / total
+    order = np.argsort(per_segment)[::-1]
+    share = np.cumsum(per_segment[order]) / total
     return {int(k) for k in order[: int(np.searchsorted(share, 0.5)) + 1]}

@@ -42,6 +42,7 @@ from planners.mesh import (
     bucket,
     mesh_intervals,
     mesh_limited_segments,
+    segments_holding_half,
 )
 from planners.problem import PlanProblem
 from planners.result import (
@@ -147,12 +148,7 @@ def _drifting_segments(problem: PlanProblem, sol: Solution) -> set[int]:
     per_seg = np.bincount(
         sol.layout.segment_of_interval(), weights=d, minlength=sol.layout.n_segments
     )
-    total = float(per_seg.sum())
-    if total <= DRIFT_TOLERANCE:
-        return set()
-    order = np.argsort(per_seg)[::-1]
-    share = np.cumsum(per_seg[order]) / total
-    return {int(k) for k in order[: int(np.searchsorted(share, 0.5)) + 1]}
+    return segments_holding_half(per_seg, DRIFT_TOLERANCE)
 
 
 def _optimise(
