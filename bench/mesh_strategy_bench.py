@@ -61,7 +61,7 @@ def run(name: str) -> None:
     psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
     b = nlp_bounds(problem, layout, psi_wp, use_duration=True)
     w0 = np.clip(initial_decision(layout, guess), b.lbw, b.ubw)
-    q = nlp_parameters(problem, 1.0, 0.0)
+    q = nlp_parameters(problem, 1.0, 0.0, np.diff(guess.waypoint_times), layout.n_intervals)
     print(f"\n{name}: final mesh {sum(res.mesh)} intervals, {layout.n_w} variables")
     head = ("h bounds", "status", "it", "solve ms", "ms/it", "dur s", "vs default")
     widths = (14, 26, 4, 9, 6, 9, 10)

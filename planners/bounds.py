@@ -15,7 +15,7 @@ from model.dynamics import FloatArray
 from planners.collocation import radau_points
 from planners.guess import PathGuess
 from planners.problem import PlanProblem
-from planners.transcription import Layout
+from planners.transcription import MESH_WEIGHT, MESH_WEIGHT_MIN, Layout
 
 #: the NLP imposes the point limits tightened by this fraction, so that the polynomials
 #: between collocation points (and the torques of eq. 15 on them) stay within DENSE_TOLERANCE
@@ -113,7 +113,36 @@ def nlp_bounds(
     return Bounds(lbw, ubw, lbg, ubg)
 
 
-def nlp_parameters(problem: PlanProblem, w_time: float, w_energy: float) -> FloatArray:
+def mesh_weight(problem: PlanProblem, tau_ref: FloatArray, n_intervals: int) -> float:
+    """Weight w_mesh [s] of the convex mesh term (:mod:`planners.transcription`).
+
+    With a torque-rate limit R the torque needs at least t_r = 2 T_max / R to swing across
+    its range, and where t_r is comparable with the mean interval hbar = sum tau_ref / N the
+    optimum has no reason to put mesh points closer than the mesh already has them: the full
+    weight MESH_WEIGHT serves. Without an effective rate limit the optimal torques jump, and
+    a jump can only sit in a short interval that the mesh must be free to make, so
+
+        w_mesh = MESH_WEIGHT x clip(4 t_r / hbar, MESH_WEIGHT_MIN / MESH_WEIGHT, 1).
+    """
+    t_r = 2.0 * problem.limits.motor_torque / problem.limits.torque_rate
+    hbar = float(np.sum(tau_ref)) / max(n_intervals, 1)
+    ratio = 4.0 * t_r / max(hbar, 1e-9)
+    return MESH_WEIGHT * float(np.clip(ratio, MESH_WEIGHT_MIN / MESH_WEIGHT, 1.0))
+
+
+def nlp_parameters(
+    problem: PlanProblem,
+    w_time: float,
+    w_energy: float,
+    tau_ref: FloatArray,
+    n_intervals: int,
+) -> FloatArray:
+    """Parameter vector q (see :mod:`planners.transcription`) for ``problem``.
+
+    ``tau_ref`` (S,) [s] are reference segment durations (those of the initial guess) that
+    scale the mesh term, ``n_intervals`` the mesh's total interval count.
+    """
+    tau_ref = np.maximum(np.asarray(tau_ref, dtype=float), 1e-3)
     lim = problem.limits
     pts = np.array([[w.x, w.y] for w in problem.waypoints])
     u_scale = lim.motor_torque / 0.05
@@ -122,6 +151,8 @@ def nlp_parameters(problem: PlanProblem, w_time: float, w_energy: float) -> Floa
             problem.robot.vector(),
             pts.ravel(),
             [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale],
+            [mesh_weight(problem, tau_ref, n_intervals)],
+            tau_ref,
         ]
     )
 

@@ -67,26 +67,37 @@ def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
     return tuple(out)
 
 
-def mesh_limited_segments(layout: Layout, lam_g: FloatArray, w: FloatArray) -> set[int]:
-    """Segments whose shortest-interval rows hold the objective back (minimum time).
+def mesh_limited_segments(
+    layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray
+) -> set[int]:
+    """Segments whose shortest allowed intervals hold the objective back (minimum time).
 
     The moving mesh keeps h_j >= H_MIN phi_j tau_k. Where such a row is active, its
     multiplier lambda_j [s/s] is the sensitivity of the objective to the row's bound, so
     halving the smallest allowed interval (what doubling the segment's intervals does) is
     predicted, to first order, to gain
 
-        G_k = sum_{j in k} |lambda_j| H_MIN phi_j tau_k / 2   [s].
+        G_k = sum_{j in k} (|lambda_j| + pi_j) H_MIN phi_j tau_k / 2   [s],
+
+    where pi_j = max(0, -dP/dh_j), dP/dh_j = 2 w_mesh (h_j - phi_j tau_k) / (N (phi_j
+    tau_ref,k)^2), is the pull of the convex mesh term (:mod:`planners.transcription`) on an
+    interval the solution wants shorter than its nominal share: it acts like a soft bound.
 
     Typical cause: a torque ramp at the rate limit inside a segment (for example where the
     speed limit is reached), which a coarse interval stretches. If sum_k G_k exceeds
     ``MESH_GAIN_TOLERANCE`` x the duration, the segments holding at least half of it are
     returned. ``lam_g`` are CasADi's constraint multipliers (negative for an active lower
-    bound), ``w`` the decision vector.
+    bound), ``w`` the decision vector, ``q`` the parameter vector of the solve.
     """
     lam = np.asarray(lam_g, dtype=float)[layout.mesh_row_slice()][0::2]
     tau = np.asarray(w, dtype=float)[layout.tau_slice()]
     seg = layout.segment_of_interval()
-    gain = np.maximum(-lam, 0.0) * H_MIN_FRACTION * layout.nominal_fractions() * tau[seg] / 2
+    phi = layout.nominal_fractions()
+    h = np.asarray(w, dtype=float)[layout.h_slice()]
+    w_mesh, tau_ref = layout.mesh_parameters(q)
+    scale = phi * tau_ref[seg]
+    pull = 2.0 * w_mesh / layout.n_intervals * (h - phi * tau[seg]) / scale**2
+    gain = (np.maximum(-lam, 0.0) + np.maximum(-pull, 0.0)) * H_MIN_FRACTION * phi * tau[seg] / 2
     per_seg = np.bincount(seg, weights=gain, minlength=layout.n_segments)
     return segments_holding_half(per_seg, MESH_GAIN_TOLERANCE * float(tau.sum()))
 

@@ -165,13 +165,15 @@ def _optimise(
     torque_scale: float = 1.0,
     refine: bool = True,
 ) -> _Outcome:
-    q = nlp_parameters(problem, w_time, w_energy)
     psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
     build_s = 0.0
     cached_all = True
     solves, solve_s, iters = 0, 0.0, 0
     refinements = 0
     families = active_families(problem, use_corridor=use_corridor)
+    # the mesh term's scale stays the first guess's, so that a repeat starting on the refined
+    # mesh solves the same NLP as this call's last solve
+    tau_ref = np.diff(guess.waypoint_times)
     best: _Outcome | None = None  # the last plan that passed every check (see below)
     while True:
         tr, cached = cache.get(Layout(intervals, families))
@@ -179,6 +181,7 @@ def _optimise(
             build_s += tr.build_seconds
             cached_all = False
         layout = tr.layout
+        q = nlp_parameters(problem, w_time, w_energy, tau_ref, layout.n_intervals)
         b = nlp_bounds(
             problem,
             layout,
@@ -199,24 +202,28 @@ def _optimise(
             dense, bad = dense_check(problem, sol)
             bad |= _drifting_segments(problem, sol)
             bad |= inconsistent_segments(problem, sol)
-        if best is not None and (sol is None or bad or run.f > best.run.f):
-            # a refinement for optimality alone that did not pay: keep the checked plan
-            return dataclasses.replace(
-                best,
-                refinements=refinements,
-                solves=solves,
-                solve_seconds=solve_s,
-                iterations=iters,
-                build_seconds=build_s,
-                cached=cached_all,
-            )
         out = _Outcome(
             run, sol, tr, cached_all, build_s, refinements, dense, solves, solve_s, iters
         )
+        if best is not None:
+            # ``best`` is the last plan that passed every check, refined for optimality alone:
+            # keep it if this one is worse, or still fails a check with no refinement left
+            stop = sol is None or run.f > best.run.f
+            stop |= bool(bad) and (not refine or refinements >= MAX_REFINEMENTS)
+            if stop:
+                return dataclasses.replace(
+                    best,
+                    refinements=refinements,
+                    solves=solves,
+                    solve_seconds=solve_s,
+                    iterations=iters,
+                    build_seconds=build_s,
+                    cached=cached_all,
+                )
         if sol is None or not refine or refinements >= MAX_REFINEMENTS:
             return out
         if not bad and w_time > 0.0 and run.lam_g is not None:
-            bad = mesh_limited_segments(layout, run.lam_g, run.w)
+            bad = mesh_limited_segments(layout, run.lam_g, run.w, q)
             best = out if bad else None
         if not bad:
             return out

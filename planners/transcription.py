@@ -18,11 +18,20 @@ Decision vector ``w = (vec Z [7 x P], vec U [2 x N], h [N], tau [S])`` with P = 
 points; the segment durations tau are explicit variables tied by one row each to their h_j,
 which keeps the mesh rows and the mesh penalty sparse.
 Parameter vector ``q = (robot p [NP], waypoints [2 (S+1)], T_scale, w_time, w_energy,
-w_reg, u_scale)``.
+w_reg, u_scale, w_mesh, tau_ref [S])``.
 
 Objective:  w_time sum tau_k + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
             + w_reg int (u_L^2 + u_R^2) / u_scale^2 dt   (Radau quadrature, exact here)
-            + MESH_WEIGHT mean_j (h_j / (phi_j tau_k) - 1)^2.
+            + w_mesh mean_j ((h_j - phi_j tau_k) / (phi_j tau_ref,k))^2.
+
+The mesh term is a convex quadratic in (h, tau) (tau_ref,k, a reference duration of segment
+k, is a parameter, see :func:`planners.bounds.nlp_parameters`). It makes the mesh unique
+where the solution does not care where its points are and, being convex, it gives IPOPT
+positive curvature along the mesh directions that the bilinear terms h_j f(z) of the defects
+lack: with w_mesh = 1 s the cached solves of the scenario suite take 20-30 iterations
+instead of 50-100 with a 100x weaker ratio penalty (``bench/README.md``). Its price is a
+bias: the mesh moves less than it would for free, worth 0.05-0.25 % of the duration; the
+refinement's gain estimate (:func:`planners.mesh.mesh_limited_segments`) counts its pull.
 
 Constraints g, in order: collocation defects (7 x 3 per interval, = 0); per point the
 active general limit rows (those of :data:`planners.constraints.G_ROWS` whose limit is given)
@@ -58,7 +67,7 @@ from planners.collocation import (
 from planners.constraints import G_ROWS, NZ, corridor_offsets, limit_function
 
 NU = 2
-N_QEXTRA = 5  # T_scale, w_time, w_energy, w_reg, u_scale
+N_QEXTRA = 6  # T_scale, w_time, w_energy, w_reg, u_scale, w_mesh
 ROWS_PER_POINT = len(G_ROWS) + 2
 CACHE_SIZE = 32
 HINTS_SIZE = 256
@@ -67,9 +76,11 @@ H_MAX_FRACTION = 2.0
 #: depth of the nominal mesh grading towards both ends of a segment (see
 #: :meth:`Layout.nominal_fractions`), where torques ramp at starts, stops and corners
 GRADING = 0.6
-#: weight [s] of the mean squared deviation of N_k h_j / tau_k from 1: makes the moving mesh
-#: unique where the solution does not care where its mesh points are
-MESH_WEIGHT = 1e-2
+#: largest weight w_mesh [s] of the convex mesh term of the objective (see the module
+#: docstring; the weight of one request comes from :func:`planners.bounds.mesh_weight`)
+MESH_WEIGHT = 1.0
+#: smallest weight, for torques that may jump (no effective rate limit)
+MESH_WEIGHT_MIN = 0.1
 #: optional constraint families that add rows to g when present
 FAMILIES: tuple[str, ...] = ("motor_speed", "motor_power", "lateral_acceleration", "corridor")
 FAMILY_ROWS: dict[str, tuple[int, ...]] = {
@@ -113,7 +124,13 @@ class Layout:
 
     @property
     def n_q(self) -> int:
-        return NP + 2 * (self.n_segments + 1) + N_QEXTRA
+        return NP + 2 * (self.n_segments + 1) + N_QEXTRA + self.n_segments
+
+    def mesh_parameters(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        """(w_mesh [s], tau_ref [S] [s]) of the mesh term from a parameter vector."""
+        q = np.asarray(q, dtype=float).reshape(-1)
+        s = NP + 2 * (self.n_segments + 1) + N_QEXTRA
+        return float(q[s - 1]), q[s : s + self.n_segments].copy()
 
     @property
     def n_defects(self) -> int:
@@ -237,7 +254,9 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     tv = w[layout.tau_slice()]
     p = q[:NP]
     wp = ca.reshape(q[NP : NP + 2 * (S + 1)], 2, S + 1)
-    T_scale, w_time, w_energy, w_reg, u_scale = (q[NP + 2 * (S + 1) + i] for i in range(N_QEXTRA))
+    extra = NP + 2 * (S + 1)
+    T_scale, w_time, w_energy, w_reg, u_scale, w_mesh = (q[extra + i] for i in range(N_QEXTRA))
+    tau_ref = q[extra + N_QEXTRA :]
 
     f_motor = functions()["f_motor"]
     limits = limit_function()
@@ -305,12 +324,12 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
                 hv[j] - H_MIN_FRACTION * phi[j] * tau_k, hv[j] - H_MAX_FRACTION * phi[j] * tau_k
             )
         )
-        mesh_pen += (hv[j] / (phi[j] * tau_k) - 1) ** 2
+        mesh_pen += ((hv[j] - phi[j] * tau_k) / (phi[j] * tau_ref[k])) ** 2
     f = (
         w_time * ca.sum1(tv)
         + w_energy * energy_total / T_scale**2
         + w_reg * reg_total / u_scale**2
-        + MESH_WEIGHT * mesh_pen / N
+        + w_mesh * mesh_pen / N
     )
     g = ca.vertcat(*g_def, *g_path, *g_mesh, *g_tau, ca.sum1(tv))
     return w, q, f, g
@@ -325,7 +344,11 @@ IPOPT_OPTIONS: dict[str, Any] = {
     # monotone barrier from mu = 0.1: the adaptive rule's quality-function search cost more
     # per iteration than it saved in iterations on the scenario suite
     "mu_strategy": "monotone",
-    "mu_init": 0.1,
+    "mu_init": 0.01,
+    # keep fixed variables (waypoint positions, start state) in the problem with their
+    # bounds relaxed by bound_relax_factor (1e-8) instead of removing them: 20-40 % fewer
+    # iterations on the scenario suite (bench/README.md)
+    "fixed_variable_treatment": "relax_bounds",
     "print_level": 0,
     "sb": "yes",
     "max_wall_time": 600.0,
