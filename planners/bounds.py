@@ -67,10 +67,8 @@ def nlp_bounds(
             lz[i, 3:5] = uz[i, 3:5] = 0.0
         if k in (0, S) and not free_ends:
             lz[i, 5:7] = uz[i, 5:7] = 0.0
-    lu = np.full((N, 2), -rate)
-    uu = np.full((N, 2), rate)
-    lbw = layout.pack(lz, lu, np.full(N, 1e-4), np.full(S, 1e-3))
-    ubw = layout.pack(uz, uu, np.full(N, 1e3), np.full(S, 1e4))
+    lbw = layout.pack(lz, np.full(N, 1e-4), np.full(S, 1e-3))
+    ubw = layout.pack(uz, np.full(N, 1e3), np.full(S, 1e4))
 
     n_def = layout.n_defects
     W, Pw, alat = (
@@ -108,8 +106,11 @@ def nlp_bounds(
         dur_lo, dur_hi = 0.0, math.inf
     mesh_lo = np.tile([0.0, -np.inf], N)
     mesh_hi = np.tile([np.inf, 0.0], N)
-    lbg = np.concatenate([np.zeros(n_def), lo_rows, mesh_lo, np.zeros(S), [dur_lo]])
-    ubg = np.concatenate([np.zeros(n_def), hi_rows, mesh_hi, np.zeros(S), [dur_hi]])
+    # torque-rate rows per interval: (dT_L, dT_R) - R h <= 0, (dT_L, dT_R) + R h >= 0
+    rate_lo = np.tile([-np.inf, -np.inf, 0.0, 0.0], N)
+    rate_hi = np.tile([0.0, 0.0, np.inf, np.inf], N)
+    lbg = np.concatenate([np.zeros(n_def), lo_rows, mesh_lo, rate_lo, np.zeros(S), [dur_lo]])
+    ubg = np.concatenate([np.zeros(n_def), hi_rows, mesh_hi, rate_hi, np.zeros(S), [dur_hi]])
     return Bounds(lbw, ubw, lbg, ubg)
 
 
@@ -150,7 +151,7 @@ def nlp_parameters(
         [
             problem.robot.vector(),
             pts.ravel(),
-            [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale],
+            [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale, lim.torque_rate],
             [mesh_weight(problem, tau_ref, n_intervals)],
             tau_ref,
         ]
@@ -165,8 +166,4 @@ def initial_decision(layout: Layout, guess: PathGuess) -> FloatArray:
     h = tau[seg_int] * layout.nominal_fractions()
     starts = np.concatenate([[0.0], np.cumsum(h)[:-1]])
     times = np.concatenate([[0.0], (starts[:, None] + h[:, None] * c[None, 1:]).ravel()])
-    Zg = guess.at(times)
-    T_end = Zg[3::3, 5:7]
-    T_start = Zg[0:-1:3, 5:7]
-    U = (T_end - T_start) / h[:, None]
-    return layout.pack(Zg, U, h)
+    return layout.pack(guess.at(times), h)

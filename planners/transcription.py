@@ -5,23 +5,33 @@ N_k mesh intervals. The interval lengths h_j are decision variables (a moving me
 solver can put mesh points where the torques switch; tau_k = sum of its h_j, and each h_j is
 kept within [H_MIN_FRACTION, H_MAX_FRACTION] x phi_j tau_k by linear rows, phi_j a nominal
 mesh graded towards the segment ends (:meth:`Layout.nominal_fractions`). Each interval
-carries the LGR degree-3
-collocation of :mod:`planners.collocation` for the augmented dynamics
+carries the LGR degree-3 collocation of :mod:`planners.collocation` for
 
-    zdot = (f(s, T, p), u),   z = (s, T) = (x, y, psi, V, omega, T_L, T_R),
+    sdot = f(s, T, p),   s = (x, y, psi, V, omega),
 
-with f the corrected eq. (9) of :mod:`model.dynamics` (motor-side torques T) and the torque
-rate u = dT/dt piecewise constant per interval. States are shared at interval and phase
-boundaries (continuity is structural).
+with f the corrected eq. (9) of :mod:`model.dynamics` (motor-side torques T = (T_L, T_R)).
+The torques are linear on each interval, T(t_j + tau h_j) = (1 - tau) T_j + tau T_j+1, so
+they are decision variables at the mesh points only and their values at the Radau points
+are those interpolants; the torque rate u_j = (T_j+1 - T_j) / h_j is constant per interval
+and |u_j| <= R is imposed as the linear rows
 
-Decision vector ``w = (vec Z [7 x P], vec U [2 x N], h [N], tau [S])`` with P = 1 + 3 N
-points; the segment durations tau are explicit variables tied by one row each to their h_j,
-which keeps the mesh rows and the mesh penalty sparse.
+    (T_j+1 - T_j) / u_scale - (R / u_scale) h_j <= 0,
+    (T_j+1 - T_j) / u_scale + (R / u_scale) h_j >= 0,
+
+so |T| <= T_max at the mesh points and |dT/dt| <= R hold at every instant. (Equivalent to
+torques as collocated states with piecewise-constant rates as controls, with 6 fewer
+variables and defects per interval.) States are shared at interval and phase boundaries
+(continuity is structural).
+
+Decision vector ``w = (vec S [5 x P], vec T [2 x (N + 1)], h [N], tau [S])`` with
+P = 1 + 3 N points; the segment durations tau are explicit variables tied by one row each
+to their h_j, which keeps the mesh rows and the mesh term sparse.
 Parameter vector ``q = (robot p [NP], waypoints [2 (S+1)], T_scale, w_time, w_energy,
-w_reg, u_scale, w_mesh, tau_ref [S])``.
+w_reg, u_scale, R, w_mesh, tau_ref [S])``.
 
 Objective:  w_time sum tau_k + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
-            + w_reg int (u_L^2 + u_R^2) / u_scale^2 dt   (Radau quadrature, exact here)
+            + w_reg int (u_L^2 + u_R^2) / u_scale^2 dt   (exact: Radau quadrature, and
+                                                          h u^2 = (T_j+1 - T_j)^2 / h)
             + w_mesh mean_j ((h_j - phi_j tau_k) / (phi_j tau_ref,k))^2.
 
 The mesh term is a convex quadratic in (h, tau) (tau_ref,k, a reference duration of segment
@@ -33,12 +43,13 @@ instead of 50-100 with a 100x weaker ratio penalty (``bench/README.md``). Its pr
 bias: the mesh moves less than it would for free, worth 0.05-0.25 % of the duration; the
 refinement's gain estimate (:func:`planners.mesh.mesh_limited_segments`) counts its pull.
 
-Constraints g, in order: collocation defects (7 x 3 per interval, = 0); per point the
+Constraints g, in order: collocation defects (5 x 3 per interval, = 0); per point the
 active general limit rows (those of :data:`planners.constraints.G_ROWS` whose limit is given)
 and, with a corridor, the two corridor offsets of its segment; the same rows at every
 interval's midpoint (tau = 1/2, where a product such as T omega_m of a linear T and a cubic
-omega_m is least watched by the points); the mesh-ratio rows (2 per
-interval); tau_k - sum h_j = 0 (one per segment); the total duration sum tau_k.
+omega_m is least watched by the points); the mesh-ratio rows (2 per interval); the
+torque-rate rows (4 per interval); tau_k - sum h_j = 0 (one per segment); the total
+duration sum tau_k.
 Waypoint positions, headings, stops and the simple limits are bounds on w, and every
 limit's magnitude is a bound, so one built NLP serves every request with the same
 per-segment interval counts and the same set of active limit families: only bounds and q
@@ -63,11 +74,13 @@ from planners.collocation import (
     derivative_matrix,
     interpolation_matrix,
     quadrature_weights,
+    radau_points,
 )
 from planners.constraints import G_ROWS, NZ, corridor_offsets, limit_function
 
-NU = 2
-N_QEXTRA = 6  # T_scale, w_time, w_energy, w_reg, u_scale, w_mesh
+NU = 2  #: torques per point (T_L, T_R)
+NS = NZ - NU  #: vehicle states per point (x, y, psi, V, omega)
+N_QEXTRA = 7  # T_scale, w_time, w_energy, w_reg, u_scale, rate, w_mesh
 ROWS_PER_POINT = len(G_ROWS) + 2
 CACHE_SIZE = 32
 HINTS_SIZE = 256
@@ -120,7 +133,7 @@ class Layout:
 
     @property
     def n_w(self) -> int:
-        return NZ * self.n_points + NU * self.n_intervals + self.n_intervals + self.n_segments
+        return NS * self.n_points + NU * (self.n_intervals + 1) + self.n_intervals + self.n_segments
 
     @property
     def n_q(self) -> int:
@@ -134,7 +147,7 @@ class Layout:
 
     @property
     def n_defects(self) -> int:
-        return NZ * DEGREE * self.n_intervals
+        return NS * DEGREE * self.n_intervals
 
     def nominal_fractions(self) -> np.ndarray:
         """phi_j, the nominal share of its segment's duration of each interval, shape (N,).
@@ -169,36 +182,51 @@ class Layout:
         s = self.n_defects + self.rows_per_point * (self.n_points + self.n_intervals)
         return slice(s, s + 2 * self.n_intervals)
 
-    # slices into w
-    def z_slice(self) -> slice:
-        return slice(0, NZ * self.n_points)
+    def rate_row_slice(self) -> slice:
+        """Rows of g holding the torque-rate rows, 4 per interval (see the module docstring)."""
+        s = self.mesh_row_slice().stop
+        return slice(s, s + 2 * NU * self.n_intervals)
 
-    def u_slice(self) -> slice:
-        s = NZ * self.n_points
-        return slice(s, s + NU * self.n_intervals)
+    # slices into w
+    def s_slice(self) -> slice:
+        """The states (x, y, psi, V, omega) at every point, 5 x P."""
+        return slice(0, NS * self.n_points)
+
+    def torque_slice(self) -> slice:
+        """The torques (T_L, T_R) at the mesh points, 2 x (N + 1)."""
+        s = NS * self.n_points
+        return slice(s, s + NU * (self.n_intervals + 1))
 
     def h_slice(self) -> slice:
-        s = NZ * self.n_points + NU * self.n_intervals
+        s = self.torque_slice().stop
         return slice(s, s + self.n_intervals)
 
     def tau_slice(self) -> slice:
-        s = NZ * self.n_points + NU * self.n_intervals + self.n_intervals
+        s = self.h_slice().stop
         return slice(s, s + self.n_segments)
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(Z [P, 7], U [N, 2], h [N]) from a decision vector."""
+        """(Z [P, 7], U [N, 2], h [N]) from a decision vector: the full collocation state at
+        every point (torques linear on each interval) and the torque rate of each interval."""
         w = np.asarray(w, dtype=float).reshape(-1)
-        Z = w[self.z_slice()].reshape(self.n_points, NZ)
-        U = w[self.u_slice()].reshape(self.n_intervals, NU)
-        return Z, U, w[self.h_slice()].copy()
+        N = self.n_intervals
+        states = w[self.s_slice()].reshape(self.n_points, NS)
+        TM = w[self.torque_slice()].reshape(N + 1, NU)
+        h = w[self.h_slice()].copy()
+        c = radau_points()
+        inner = TM[:-1, None, :] * (1.0 - c[None, 1:, None]) + TM[1:, None, :] * c[None, 1:, None]
+        T = np.concatenate([TM[:1], inner.reshape(DEGREE * N, NU)])
+        U = (TM[1:] - TM[:-1]) / h[:, None]
+        return np.column_stack([states, T]), U, h
 
-    def pack(
-        self, Z: np.ndarray, U: np.ndarray, h: np.ndarray, tau: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Decision vector; ``tau`` defaults to the per-segment sums of ``h``."""
+    def pack(self, Z: np.ndarray, h: np.ndarray, tau: np.ndarray | None = None) -> np.ndarray:
+        """Decision vector from Z [P, 7] (its torques are taken at the mesh points) and h
+        [N]; ``tau`` defaults to the per-segment sums of ``h``."""
         if tau is None:
             tau = np.bincount(self.segment_of_interval(), weights=h, minlength=self.n_segments)
-        return np.concatenate([np.ravel(Z), np.ravel(U), np.ravel(h), np.ravel(tau)])
+        Z = np.asarray(Z, dtype=float)
+        TM = Z[::DEGREE, NS:NZ]
+        return np.concatenate([np.ravel(Z[:, :NS]), np.ravel(TM), np.ravel(h), np.ravel(tau)])
 
 
 @dataclass
@@ -248,14 +276,16 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     S, N, P = layout.n_segments, layout.n_intervals, layout.n_points
     w = ca.SX.sym("w", layout.n_w)
     q = ca.SX.sym("q", layout.n_q)
-    Z = ca.reshape(w[layout.z_slice()], NZ, P)
-    U = ca.reshape(w[layout.u_slice()], NU, N)
+    St = ca.reshape(w[layout.s_slice()], NS, P)
+    TM = ca.reshape(w[layout.torque_slice()], NU, N + 1)
     hv = w[layout.h_slice()]
     tv = w[layout.tau_slice()]
     p = q[:NP]
     wp = ca.reshape(q[NP : NP + 2 * (S + 1)], 2, S + 1)
     extra = NP + 2 * (S + 1)
-    T_scale, w_time, w_energy, w_reg, u_scale, w_mesh = (q[extra + i] for i in range(N_QEXTRA))
+    T_scale, w_time, w_energy, w_reg, u_scale, rate, w_mesh = (
+        q[extra + i] for i in range(N_QEXTRA)
+    )
     tau_ref = q[extra + N_QEXTRA :]
 
     f_motor = functions()["f_motor"]
@@ -263,34 +293,49 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     D = derivative_matrix()
     B = quadrature_weights()
 
+    c = radau_points()
+    # the torques are linear on each interval: T(tau) = (1 - tau) T_j + tau T_j+1
+    cols = [ca.vertcat(St[:, 0], TM[:, 0])]
+    for j in range(N):
+        for r in range(1, DEGREE + 1):
+            T_r = (1.0 - c[r]) * TM[:, j] + c[r] * TM[:, j + 1]
+            cols.append(ca.vertcat(St[:, DEGREE * j + r], T_r))
+    Z = ca.horzcat(*cols)  # (7, P), the full collocation state at every point
+
     # one interval's defects and quadratures as a Function, inlined per interval
-    zi = ca.SX.sym("zi", NZ, DEGREE + 1)
-    ui = ca.SX.sym("ui", NU)
+    si = ca.SX.sym("si", NS, DEGREE + 1)
+    t0 = ca.SX.sym("t0", NU)
+    t1 = ca.SX.sym("t1", NU)
     hi = ca.SX.sym("hi")
     pi = ca.SX.sym("pi", NP)
     defects = []
     energy: ca.SX = ca.SX(0)
     for i in range(1, DEGREE + 1):
-        zdot = ca.vertcat(f_motor(zi[:5, i], zi[5:7, i], pi), ui)
-        poly_d = sum(D[i, r] * zi[:, r] for r in range(DEGREE + 1))
-        defects.append(poly_d - hi * zdot)
-        energy += B[i - 1] * hi * ca.sumsqr(zi[5:7, i])
+        T_i = (1.0 - c[i]) * t0 + c[i] * t1
+        poly_d = sum(D[i, r] * si[:, r] for r in range(DEGREE + 1))
+        defects.append(poly_d - hi * f_motor(si[:, i], T_i, pi))
+        energy += B[i - 1] * hi * ca.sumsqr(T_i)
     interval = ca.Function(
         "interval",
-        [zi, ui, hi, pi],
-        [ca.vertcat(*defects), energy, hi * ca.sumsqr(ui)],
+        [si, t0, t1, hi, pi],
+        [ca.vertcat(*defects), energy, ca.sumsqr(t1 - t0) / hi],
     )
 
     seg_of_int = layout.segment_of_interval()
     seg_of_pt = layout.segment_of_point()
     g_def = []
+    g_rate = []
     energy_total: ca.SX = ca.SX(0)
     reg_total: ca.SX = ca.SX(0)
     for j in range(N):
-        dj, ej, rj = interval(Z[:, DEGREE * j : DEGREE * j + DEGREE + 1], U[:, j], hv[j], p)
+        s_j = St[:, DEGREE * j : DEGREE * j + DEGREE + 1]
+        dj, ej, rj = interval(s_j, TM[:, j], TM[:, j + 1], hv[j], p)
         g_def.append(dj)
         energy_total += ej
         reg_total += rj
+        # |T_j+1 - T_j| <= R h_j as two linear rows per torque, scaled by u_scale
+        dT = (TM[:, j + 1] - TM[:, j]) / u_scale
+        g_rate.append(ca.vertcat(dT - rate / u_scale * hv[j], dT + rate / u_scale * hv[j]))
     rows = [r for fam in layout.families for r in FAMILY_ROWS.get(fam, ())]
     g_path = []
     for i in range(P):
@@ -331,7 +376,7 @@ def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
         + w_reg * reg_total / u_scale**2
         + w_mesh * mesh_pen / N
     )
-    g = ca.vertcat(*g_def, *g_path, *g_mesh, *g_tau, ca.sum1(tv))
+    g = ca.vertcat(*g_def, *g_path, *g_mesh, *g_rate, *g_tau, ca.sum1(tv))
     return w, q, f, g
 
 
@@ -341,14 +386,19 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "acceptable_iter": 5,
     "max_iter": 3000,
     "linear_solver": "mumps",
-    # monotone barrier from mu = 0.1: the adaptive rule's quality-function search cost more
-    # per iteration than it saved in iterations on the scenario suite
+    # monotone barrier from mu = 1e-3 (the initial guess is a feasible-looking time scaling,
+    # not an arbitrary point): the adaptive rule's quality-function search cost more per
+    # iteration than it saved, and mu_init 0.1 / 0.01 took 4-7 % more iterations on the
+    # scenario suite
     "mu_strategy": "monotone",
-    "mu_init": 0.01,
+    "mu_init": 1e-3,
     # keep fixed variables (waypoint positions, start state) in the problem with their
     # bounds relaxed by bound_relax_factor (1e-8) instead of removing them: 20-40 % fewer
     # iterations on the scenario suite (bench/README.md)
     "fixed_variable_treatment": "relax_bounds",
+    # MUMPS's QAMD ordering: 10-40 % less time per factorisation than its automatic choice
+    # on these KKT systems (bench/README.md)
+    "mumps_pivot_order": 6,
     "print_level": 0,
     "sb": "yes",
     "max_wall_time": 600.0,

@@ -77,7 +77,7 @@ def _lateral_offsets(res: PlanResult) -> np.ndarray:
 def test_corridor_alone_is_feasible_and_costs_time() -> None:
     free = _plan(L_TURN)
     narrow = _plan({**L_TURN, "corridor": 0.05})
-    # the narrow case ends "acceptable": see test_corridor_held_within_dense_tolerance
+    # the narrow case may end "acceptable": see test_corridor_held_within_dense_tolerance_or_named
     assert free.status is PlanStatus.optimal and narrow.status.ok
     assert free.duration is not None and narrow.duration is not None
     # observed 3.52 s free, 4.18 s inside the corridor
@@ -86,17 +86,24 @@ def test_corridor_alone_is_feasible_and_costs_time() -> None:
     assert _lateral_offsets(narrow).max() <= 0.05 * 1.01
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="observed corridor excursion 0.05009 m on the samples (dense ratio 1.0020) after "
-    "MAX_REFINEMENTS = 3 refinements (8 -> 64 intervals per segment); the plan is reported "
-    "acceptable, with the excess named in its message",
-)
-def test_corridor_held_within_dense_tolerance() -> None:
+def test_corridor_held_within_dense_tolerance_or_named() -> None:
+    """Between samples the 5 cm corridor at a 90-degree turn is either held to the dense
+    tolerance (status optimal) or the excess is named in an ``acceptable`` result's message.
+
+    Which of the two happens depends on where MAX_REFINEMENTS = 3 refinements leave the mesh
+    (observed: optimal on [32, 64] intervals with a dense ratio 1.0005, and on other builds
+    acceptable at 1.0020 on [64, 64]); a silent excess fails here."""
     narrow = _plan({**L_TURN, "corridor": 0.05})
-    assert narrow.status is PlanStatus.optimal and narrow.verification is not None
-    assert _lateral_offsets(narrow).max() <= 0.05 * 1.001
-    assert narrow.verification.dense_limit_ratios["corridor"] <= 1.001
+    assert narrow.status.ok and narrow.verification is not None
+    ratio = narrow.verification.dense_limit_ratios["corridor"]
+    if narrow.status is PlanStatus.optimal:
+        assert ratio <= 1.001
+        assert _lateral_offsets(narrow).max() <= 0.05 * 1.001
+    else:
+        assert narrow.status is PlanStatus.acceptable
+        assert "corridor" in narrow.message, narrow.message
+        assert ratio <= 1.01
+        assert _lateral_offsets(narrow).max() <= 0.05 * 1.01
 
 
 # ---- headings and stops --------------------------------------------------------------------
