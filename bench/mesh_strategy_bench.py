@@ -12,9 +12,9 @@ options. Printed: IPOPT iterations, solve time (best of 3), time per iteration, 
 duration against the planner's default (0.5, 2). [1, 1] is a fixed mesh (the graded nominal
 fractions phi_j, only the segment durations tau_k free).
 
-This is the evidence behind the speed shortfall recorded in ``bench/README.md``: the time
-per iteration is set by MUMPS on the KKT system (about 2.5 us per variable here), and the
-freedom of the mesh, which buys the last 0.4-1.3 % of duration, costs 2-3x the iterations.
+It shows what the freedom of the mesh costs and buys: the iterations of each bound pair, the
+time per iteration (MUMPS on the KKT system dominates), and how much longer the plan is on a
+fixed mesh. Figures are recorded in ``bench/README.md``.
 """
 
 from __future__ import annotations
