@@ -38,8 +38,8 @@ The mesh term is a convex quadratic in (h, tau) (tau_ref,k, a reference duration
 k, is a parameter, see :func:`planners.bounds.nlp_parameters`). It makes the mesh unique
 where the solution does not care where its points are and, being convex, it gives IPOPT
 positive curvature along the mesh directions that the bilinear terms h_j f(z) of the defects
-lack: with w_mesh = 1 s the cached solves of the scenario suite take 20-30 iterations
-instead of 50-100 with a 100x weaker ratio penalty (``bench/README.md``). Its price is a
+lack: the cached solves of the scenario suite take 13-22 iterations, against 32-99 with
+the earlier non-convex 1e-2 mean_j (h_j / (phi_j tau_k) - 1)^2 (``bench/README.md``). Its price is a
 bias: the mesh moves less than it would for free, worth 0.05-0.25 % of the duration; the
 refinement's gain estimate (:func:`planners.mesh.mesh_limited_segments`) counts its pull.
 
@@ -388,13 +388,13 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "linear_solver": "mumps",
     # monotone barrier from mu = 1e-3 (the initial guess is a feasible-looking time scaling,
     # not an arbitrary point): the adaptive rule's quality-function search cost more per
-    # iteration than it saved, and mu_init 0.1 / 0.01 took 4-7 % more iterations on the
+    # iteration than it saved, and mu_init 0.1 / 0.01 took 7 / 3 % more iterations on the
     # scenario suite
     "mu_strategy": "monotone",
     "mu_init": 1e-3,
     # keep fixed variables (waypoint positions, start state) in the problem with their
-    # bounds relaxed by bound_relax_factor (1e-8) instead of removing them: 20-40 % fewer
-    # iterations on the scenario suite (bench/README.md)
+    # bounds relaxed by bound_relax_factor (1e-8) instead of removing them: 8-37 % fewer
+    # iterations on square-4m and long-route-30 (bench/README.md)
     "fixed_variable_treatment": "relax_bounds",
     # MUMPS's QAMD ordering: 10-40 % less time per factorisation than its automatic choice
     # on these KKT systems (bench/README.md)
