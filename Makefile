@@ -56,7 +56,7 @@ bench-http: $(STAMP)
 	$(PY) bench/http_bench.py
 
 bench: $(STAMP)
-	$(PY) bench/run_all.py
+	PYTHONPATH=. $(PY) bench/planner_bench.py
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

@@ -224,11 +224,11 @@ def straight_line_min_time(robot: RobotParams, torque: float, speed: float, leng
 
 @contextlib.contextmanager
 def _warm_barrier() -> Iterator[None]:
-    """Build solvers with IPOPT's barrier starting at REFERENCE_MU_INIT instead of 0.1.
+    """Build solvers with IPOPT's barrier starting at REFERENCE_MU_INIT (not the planner's own).
 
     The reference starts from our plan; a small initial barrier keeps IPOPT in that plan's
     basin, so the comparison measures the discretisation and not a different local optimum
-    (from mu = 0.1 the slalom-10 reference wandered to a 14 % slower one).
+    (on 2026-12-12, from mu = 0.1, the slalom-10 reference wandered to a 14 % slower one).
     """
     saved = dict(transcription.IPOPT_OPTIONS)
     transcription.IPOPT_OPTIONS.update(mu_init=REFERENCE_MU_INIT, bound_push=1e-6, bound_frac=1e-6)

@@ -3,9 +3,9 @@
 On each mesh interval [t_j, t_j + h] the state is the cubic polynomial through the interval's
 start point (tau = 0) and the three Radau points tau = (4 - sqrt 6)/10, (4 + sqrt 6)/10, 1;
 the last point is the next interval's start, so states are continuous by construction. The
-collocation equations, for i = 1..3, are
+collocation equations of a state z with zdot = f(z, t), for i = 1..3, are
 
-    sum_r D[i, r] z_r = h f(z_i, u_j),
+    sum_r D[i, r] z_r = h f(z_i, t_j + tau_i h),
 
 with D the derivative matrix of the Lagrange basis on the four points. Quadrature over the
 interval uses the Radau weights B (exact for polynomials of degree <= 4).

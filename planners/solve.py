@@ -164,7 +164,16 @@ def _optimise(
     use_corridor: bool = True,
     torque_scale: float = 1.0,
     refine: bool = True,
+    refine_gain: bool = True,
 ) -> _Outcome:
+    """Solve on ``intervals``, check, and refine up to MAX_REFINEMENTS times.
+
+    A refinement doubles the intervals of the segments that fail the dense limit check, the
+    drift estimate or the kinematic consistency check (required), or, for minimum time with
+    ``refine_gain``, of those whose mesh holds the duration back by more than
+    MESH_GAIN_TOLERANCE (optional: a slower result gives way to the checked plan before it).
+    ``refine=False`` solves once.
+    """
     psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
     build_s = 0.0
     cached_all = True
@@ -175,6 +184,19 @@ def _optimise(
     # mesh solves the same NLP as this call's last solve
     tau_ref = np.diff(guess.waypoint_times)
     best: _Outcome | None = None  # the last plan that passed every check (see below)
+
+    def kept(plan_: _Outcome) -> _Outcome:
+        """``plan_`` with the counters of every solve of this call."""
+        return dataclasses.replace(
+            plan_,
+            refinements=refinements,
+            solves=solves,
+            solve_seconds=solve_s,
+            iterations=iters,
+            build_seconds=build_s,
+            cached=cached_all,
+        )
+
     while True:
         tr, cached = cache.get(Layout(intervals, families))
         if not cached:
@@ -205,24 +227,18 @@ def _optimise(
         out = _Outcome(
             run, sol, tr, cached_all, build_s, refinements, dense, solves, solve_s, iters
         )
-        if best is not None:
-            # ``best`` is the last plan that passed every check, refined for optimality alone:
-            # keep it if this one is worse, or still fails a check with no refinement left
-            stop = sol is None or run.f > best.run.f
-            stop |= bool(bad) and (not refine or refinements >= MAX_REFINEMENTS)
-            if stop:
-                return dataclasses.replace(
-                    best,
-                    refinements=refinements,
-                    solves=solves,
-                    solve_seconds=solve_s,
-                    iterations=iters,
-                    build_seconds=build_s,
-                    cached=cached_all,
-                )
+
+        if best is not None and best.sol is not None:
+            # ``best`` is the last plan that passed every check, refined for optimality alone
+            # (minimum time): keep it if this one is slower, or still fails a check with no
+            # refinement left. Durations, not objectives, are compared: the mesh term differs
+            # from mesh to mesh.
+            slower = sol is None or sol.duration > best.sol.duration
+            if slower or (bad and (not refine or refinements >= MAX_REFINEMENTS)):
+                return kept(best)
         if sol is None or not refine or refinements >= MAX_REFINEMENTS:
             return out
-        if not bad and w_time > 0.0 and run.lam_g is not None:
+        if not bad and refine_gain and w_time > 0.0 and run.lam_g is not None:
             bad = mesh_limited_segments(layout, run.lam_g, run.w, q)
             best = out if bad else None
         if not bad:
@@ -231,7 +247,8 @@ def _optimise(
             bucket(min(2 * n, MAX_INTERVALS)) if k in bad else n for k, n in enumerate(intervals)
         )
         if new == intervals:
-            return out
+            # nothing left to refine: a plan failing a check gives way to the checked one
+            return kept(best) if best is not None and best is not out else out
         intervals = new
         guess = _guess_from_solution(sol)
         refinements += 1
@@ -397,7 +414,8 @@ def plan(
     )
     initial = mesh_intervals(problem)
     hint_key = problem.model_dump_json()
-    intervals = cache.mesh_hint(hint_key) or initial
+    hint = cache.mesh_hint(hint_key)
+    intervals = hint or initial
     fixed = problem.duration is not None
     w_time, w_energy = (0.0, 1.0) if fixed else (1.0, 0.0)
     out = _optimise(
@@ -409,6 +427,9 @@ def plan(
         use_duration=fixed,
         deadline=deadline,
         cache=cache,
+        # a remembered mesh is where the same request's refinement ended: do not try again
+        # the optional refinements for optimality that it already settled
+        refine_gain=hint is None,
     )
     if out.run.status.ok and out.sol is not None:
         cache.remember_mesh(hint_key, out.tr.layout.intervals)
