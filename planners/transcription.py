@@ -94,6 +94,9 @@ GRADING = 0.6
 MESH_WEIGHT = 1.0
 #: smallest weight, for torques that may jump (no effective rate limit)
 MESH_WEIGHT_MIN = 0.1
+#: the wall-clock deadline is checked every this many IPOPT iterations (a Python callback
+#: on every iteration cost 5 % of a cached docking solve; 5 iterations are 10-100 ms)
+DEADLINE_CHECK_EVERY = 5
 #: optional constraint families that add rows to g when present
 FAMILIES: tuple[str, ...] = ("motor_speed", "motor_power", "lateral_acceleration", "corridor")
 FAMILY_ROWS: dict[str, tuple[int, ...]] = {
@@ -418,6 +421,7 @@ def build(layout: Layout) -> Transcription:
         "print_time": False,
         "error_on_fail": False,
         "iteration_callback": cb,
+        "iteration_callback_step": DEADLINE_CHECK_EVERY,
         "iteration_callback_ignore_errors": False,
     }
     solver = ca.nlpsol("planner", "ipopt", {"x": w, "p": q, "f": f, "g": g}, opts)
