@@ -120,6 +120,8 @@ class PlanResult:
     mesh: list[int]
     duration: float | None = None
     waypoint_times: FloatArray | None = None
+    #: the objective proper (see :func:`planners.solve._objective_value`): the duration [s]
+    #: for minimum time, int (T_L^2 + T_R^2) dt / T_max^2 [s] with a fixed duration
     objective_value: float | None = None
     trajectory: Trajectory | None = None
     torques: TorqueReferences | None = None

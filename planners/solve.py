@@ -34,6 +34,7 @@ from planners.checks import (
     sampled,
     torque_samples,
 )
+from planners.collocation import DEGREE
 from planners.constraints import NZ
 from planners.guess import PathGuess, initial_guess
 from planners.mesh import (
@@ -254,6 +255,22 @@ def _optimise(
         refinements += 1
 
 
+def _objective_value(problem: PlanProblem, sol: Solution) -> float:
+    """The objective proper, without the NLP's torque-rate regularisation and mesh term.
+
+    Minimum time: the duration [s]. With a fixed duration (objective ``energy``, or ``time``
+    with a ``duration``, both minimise the copper-loss proxy): int (T_L^2 + T_R^2) dt /
+    T_max^2 [s], exact for the torques linear on each interval,
+    sum_j h_j (a_j^2 + a_j b_j + b_j^2) / 3 with a_j, b_j the torques at its mesh points.
+    """
+    if problem.duration is None:
+        return sol.duration
+    T = sol.Z[::DEGREE, 5:7]
+    a, b = T[:-1], T[1:]
+    integral = float(np.sum(sol.h[:, None] * (a * a + a * b + b * b)) / 3.0)
+    return integral / problem.limits.motor_torque**2
+
+
 def _build_result(problem: PlanProblem, out: _Outcome, message: str) -> PlanResult:
     sol = out.sol
     assert sol is not None
@@ -313,7 +330,7 @@ def _build_result(problem: PlanProblem, out: _Outcome, message: str) -> PlanResu
         mesh=list(out.tr.layout.intervals),
         duration=sol.duration,
         waypoint_times=wpt_times,
-        objective_value=out.run.f,
+        objective_value=_objective_value(problem, sol),
         trajectory=traj,
         torques=TorqueReferences(t=t, left=T[:, 0], right=T[:, 1]),
         verification=ver,

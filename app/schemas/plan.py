@@ -309,7 +309,10 @@ class PlanResponse(ResponseModel):
     message: str
     duration: float = Field(description="[s]")
     waypoint_times: Floats = Field(description="arrival time at each waypoint [s]")
-    objective_value: float | None
+    objective_value: float | None = Field(
+        description="the objective proper: the duration [s] for minimum time; with a fixed "
+        "duration, integral of (T_L^2 + T_R^2) dt / motor_torque^2 [s]"
+    )
     trajectory: TrajectoryOut
     torques: TorquesOut
     currents: CurrentsOut | None = Field(

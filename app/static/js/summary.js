@@ -83,7 +83,7 @@ export function renderSummary(host, response, request, roundTrip, stale) {
     rows.push(row("energy", "— (no currents)", { id: "sum-energy" }));
   }
   if (response.objective_value !== null && request.objective === "energy") {
-    rows.push(row("objective ∫T²dt", fmt(response.objective_value, 5)));
+    rows.push(row("objective ∫T²dt / T_max²", `${fmt(response.objective_value, 5)} s`));
   }
 
   const verification = [
