@@ -22,6 +22,8 @@ from planners.transcription import MESH_WEIGHT, MESH_WEIGHT_MIN, Layout
 LIMIT_MARGIN = 1e-3
 FREE_RAMP_TIME = 1e-3  # s: a rate limit this fast counts as "no rate limit" at the ends
 REG_WEIGHT = 1e-3
+#: weight of the mesh term for minimum energy, as a share of the guess's objective value
+ENERGY_MESH_SHARE = 5e-3
 
 
 @dataclass
@@ -114,21 +116,45 @@ def nlp_bounds(
     return Bounds(lbw, ubw, lbg, ubg)
 
 
-def mesh_weight(problem: PlanProblem, tau_ref: FloatArray, n_intervals: int) -> float:
+def mesh_weight(
+    problem: PlanProblem,
+    tau_ref: FloatArray,
+    n_intervals: int,
+    *,
+    minimum_time: bool = True,
+    energy_ref: float = 0.0,
+) -> float:
     """Weight w_mesh [s] of the convex mesh term (:mod:`planners.transcription`).
 
-    With a torque-rate limit R the torque needs at least t_r = 2 T_max / R to swing across
-    its range, and where t_r is comparable with the mean interval hbar = sum tau_ref / N the
-    optimum has no reason to put mesh points closer than the mesh already has them: the full
-    weight MESH_WEIGHT serves. Without an effective rate limit the optimal torques jump, and
-    a jump can only sit in a short interval that the mesh must be free to make, so
+    Minimum time: with a torque-rate limit R the torque needs at least t_r = 2 T_max / R to
+    swing across its range, and where t_r is comparable with the mean interval
+    hbar = sum tau_ref / N the optimum has no reason to put mesh points closer than the mesh
+    already has them: the full weight MESH_WEIGHT serves. Without an effective rate limit
+    the optimal torques jump, and a jump can only sit in a short interval that the mesh must
+    be free to make, so
 
         w_mesh = MESH_WEIGHT x clip(4 t_r / hbar, MESH_WEIGHT_MIN / MESH_WEIGHT, 1).
+
+    Minimum energy (a fixed duration): the objective int (T_L^2 + T_R^2) dt / T_max^2 is
+    often a fraction of the duration, and a weight of seconds would bias it by percents
+    (5 % on a random 3-waypoint request), so the weight follows the objective's scale:
+    w_mesh = ENERGY_MESH_SHARE x ``energy_ref``, the initial guess's value of that integral
+    [s] (2-4 x the optimum's).
     """
+    if not minimum_time:
+        return ENERGY_MESH_SHARE * max(float(energy_ref), 1e-6)
     t_r = 2.0 * problem.limits.motor_torque / problem.limits.torque_rate
     hbar = float(np.sum(tau_ref)) / max(n_intervals, 1)
     ratio = 4.0 * t_r / max(hbar, 1e-9)
     return MESH_WEIGHT * float(np.clip(ratio, MESH_WEIGHT_MIN / MESH_WEIGHT, 1.0))
+
+
+def guess_energy(problem: PlanProblem, guess: PathGuess) -> float:
+    """int (T_L^2 + T_R^2) dt / T_max^2 [s] of the guess (trapezoidal rule on its samples)."""
+    sq = guess.T_L**2 + guess.T_R**2
+    return float(np.sum(0.5 * (sq[1:] + sq[:-1]) * np.diff(guess.t))) / (
+        problem.limits.motor_torque**2
+    )
 
 
 def nlp_parameters(
@@ -137,22 +163,27 @@ def nlp_parameters(
     w_energy: float,
     tau_ref: FloatArray,
     n_intervals: int,
+    energy_ref: float = 0.0,
 ) -> FloatArray:
     """Parameter vector q (see :mod:`planners.transcription`) for ``problem``.
 
     ``tau_ref`` (S,) [s] are reference segment durations (those of the initial guess) that
-    scale the mesh term, ``n_intervals`` the mesh's total interval count.
+    scale the mesh term, ``n_intervals`` the mesh's total interval count, ``energy_ref`` [s]
+    the guess's torque-squared integral (see :func:`mesh_weight`; used when w_time = 0).
     """
     tau_ref = np.maximum(np.asarray(tau_ref, dtype=float), 1e-3)
     lim = problem.limits
     pts = np.array([[w.x, w.y] for w in problem.waypoints])
     u_scale = lim.motor_torque / 0.05
+    w_mesh = mesh_weight(
+        problem, tau_ref, n_intervals, minimum_time=w_time > 0.0, energy_ref=energy_ref
+    )
     return np.concatenate(
         [
             problem.robot.vector(),
             pts.ravel(),
             [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale, lim.torque_rate],
-            [mesh_weight(problem, tau_ref, n_intervals)],
+            [w_mesh],
             tau_ref,
         ]
     )

@@ -21,7 +21,13 @@ import numpy as np
 from model.direct import simulate
 from model.dynamics import FloatArray, wheel_speeds
 from model.srm import envelope_torque
-from planners.bounds import Bounds, initial_decision, nlp_bounds, nlp_parameters
+from planners.bounds import (
+    Bounds,
+    guess_energy,
+    initial_decision,
+    nlp_bounds,
+    nlp_parameters,
+)
 from planners.checks import (
     DENSE_TOLERANCE,
     DRIFT_TOLERANCE,
@@ -184,6 +190,7 @@ def _optimise(
     # the mesh term's scale stays the first guess's, so that a repeat starting on the refined
     # mesh solves the same NLP as this call's last solve
     tau_ref = np.diff(guess.waypoint_times)
+    energy_ref = guess_energy(problem, guess)
     best: _Outcome | None = None  # the last plan that passed every check (see below)
 
     def kept(plan_: _Outcome) -> _Outcome:
@@ -204,7 +211,7 @@ def _optimise(
             build_s += tr.build_seconds
             cached_all = False
         layout = tr.layout
-        q = nlp_parameters(problem, w_time, w_energy, tau_ref, layout.n_intervals)
+        q = nlp_parameters(problem, w_time, w_energy, tau_ref, layout.n_intervals, energy_ref)
         b = nlp_bounds(
             problem,
             layout,

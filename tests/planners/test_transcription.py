@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from planners import PlanProblem
-from planners.bounds import mesh_weight, nlp_bounds, nlp_parameters
+from planners.bounds import ENERGY_MESH_SHARE, mesh_weight, nlp_bounds, nlp_parameters
 from planners.collocation import radau_points
 from planners.constraints import NZ
 from planners.transcription import FAMILIES, Layout, _build_expressions
@@ -100,10 +100,10 @@ def test_mesh_term_is_the_stated_quadratic() -> None:
     layout = Layout(INTERVALS, ())
     w_sym, q_sym, f_sym, _ = _build_expressions(layout)
     tau_ref = np.array([1.5, 1.2, 1.0])
-    q = nlp_parameters(problem, 0.0, 0.0, tau_ref, layout.n_intervals)
+    q = nlp_parameters(problem, 1.0, 0.0, tau_ref, layout.n_intervals)
     w = _random_w(layout)
-    w[layout.torque_slice()] = 0.0  # no torque-rate regularisation: f is the mesh term alone
-    f = float(ca.Function("f", [w_sym, q_sym], [f_sym])(w, q))
+    w[layout.torque_slice()] = 0.0  # no torque-rate regularisation: f = sum tau + mesh term
+    f = float(ca.Function("f", [w_sym, q_sym], [f_sym])(w, q)) - w[layout.tau_slice()].sum()
     w_mesh, tau_ref_q = layout.mesh_parameters(q)
     np.testing.assert_array_equal(tau_ref_q, tau_ref)
     assert w_mesh == mesh_weight(problem, tau_ref, layout.n_intervals)
@@ -128,3 +128,7 @@ def test_mesh_weight_falls_without_an_effective_rate_limit() -> None:
     assert mesh_weight(free, tau_ref, 16) == pytest.approx(0.1)
     # in between, proportional to 4 t_r / hbar
     assert mesh_weight(slow, tau_ref, 4) == pytest.approx(4 * 0.1 / 0.75)
+    # minimum energy: a share of the objective's own scale
+    assert mesh_weight(slow, tau_ref, 16, minimum_time=False, energy_ref=2.0) == pytest.approx(
+        2.0 * ENERGY_MESH_SHARE
+    )
