@@ -16,8 +16,9 @@ MAX_INITIAL_INTERVALS = 64
 MAX_INTERVALS = 128  # after refinement
 METRES_PER_INTERVAL = 0.75
 RADIANS_PER_INTERVAL = math.pi / 8
-#: refine when halving the shortest allowed intervals is predicted to shorten the plan by
-#: more than this fraction of its duration (see :func:`mesh_limited_segments`)
+#: refine when halving the shortest allowed intervals is predicted to improve the objective
+#: (duration or torque-squared integral) by more than this fraction of it (see
+#: :func:`mesh_limited_segments`)
 MESH_GAIN_TOLERANCE = 3.5e-3
 INTERVAL_BUCKETS = (4, 5, 6, 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80, 96, 112, 128)
 
@@ -68,26 +69,29 @@ def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
 
 
 def mesh_limited_segments(
-    layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray
+    layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray, objective: float
 ) -> set[int]:
-    """Segments whose shortest allowed intervals hold the objective back (minimum time).
+    """Segments whose shortest allowed intervals hold the objective back.
 
     The moving mesh keeps h_j >= H_MIN phi_j tau_k. Where such a row is active, its
-    multiplier lambda_j [s/s] is the sensitivity of the objective to the row's bound, so
+    multiplier lambda_j is the sensitivity of the objective to the row's bound, so
     halving the smallest allowed interval (what doubling the segment's intervals does) is
     predicted, to first order, to gain
 
-        G_k = sum_{j in k} (|lambda_j| + pi_j) H_MIN phi_j tau_k / 2   [s],
+        G_k = sum_{j in k} (|lambda_j| + pi_j) H_MIN phi_j tau_k / 2,
 
     where pi_j = max(0, -dP/dh_j), dP/dh_j = 2 w_mesh (h_j - phi_j tau_k) / (N (phi_j
     tau_ref,k)^2), is the pull of the convex mesh term (:mod:`planners.transcription`) on an
     interval the solution wants shorter than its nominal share: it acts like a soft bound.
 
-    Typical cause: a torque ramp at the rate limit inside a segment (for example where the
-    speed limit is reached), which a coarse interval stretches. If sum_k G_k exceeds
-    ``MESH_GAIN_TOLERANCE`` x the duration, the segments holding at least half of it are
-    returned. ``lam_g`` are CasADi's constraint multipliers (negative for an active lower
-    bound), ``w`` the decision vector, ``q`` the parameter vector of the solve.
+    in the objective's units. Typical cause for minimum time: a torque ramp at the rate limit
+    inside a segment (for example where the speed limit is reached), which a coarse interval
+    stretches; for minimum energy, torques that change fastest near the ends. If sum_k G_k
+    exceeds ``MESH_GAIN_TOLERANCE`` x ``objective`` (the duration [s], or the torque-squared
+    integral over T_max^2 [s]), the segments holding at least half of it are returned.
+    ``lam_g`` are CasADi's constraint multipliers (negative for an active lower bound), ``w``
+    the decision vector, ``q`` the parameter vector of the solve (the estimate is that of
+    IPOPT's objective, whose time or energy weight is 1).
     """
     lam = np.asarray(lam_g, dtype=float)[layout.mesh_row_slice()][0::2]
     tau = np.asarray(w, dtype=float)[layout.tau_slice()]
@@ -99,7 +103,7 @@ def mesh_limited_segments(
     pull = 2.0 * w_mesh / layout.n_intervals * (h - phi * tau[seg]) / scale**2
     gain = (np.maximum(-lam, 0.0) + np.maximum(-pull, 0.0)) * H_MIN_FRACTION * phi * tau[seg] / 2
     per_seg = np.bincount(seg, weights=gain, minlength=layout.n_segments)
-    return segments_holding_half(per_seg, MESH_GAIN_TOLERANCE * float(tau.sum()))
+    return segments_holding_half(per_seg, MESH_GAIN_TOLERANCE * float(objective))
 
 
 def segments_holding_half(per_segment: ArrayLike, threshold: float) -> set[int]:

@@ -177,8 +177,9 @@ def _optimise(
 
     A refinement doubles the intervals of the segments that fail the dense limit check, the
     drift estimate or the kinematic consistency check (required), or, for minimum time with
-    ``refine_gain``, of those whose mesh holds the duration back by more than
-    MESH_GAIN_TOLERANCE (optional: a slower result gives way to the checked plan before it).
+    ``refine_gain``, of those whose mesh holds the objective (duration or torque-squared
+    integral) back by more than MESH_GAIN_TOLERANCE of it (optional: a worse result gives way
+    to the checked plan before it).
     ``refine=False`` solves once.
     """
     psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
@@ -192,6 +193,10 @@ def _optimise(
     tau_ref = np.diff(guess.waypoint_times)
     energy_ref = guess_energy(problem, guess)
     best: _Outcome | None = None  # the last plan that passed every check (see below)
+
+    def merit(sol: Solution) -> float:
+        """The objective proper of this call's solves: duration, or torque-squared integral."""
+        return sol.duration if w_time > 0.0 else _energy_value(problem, sol)
 
     def kept(plan_: _Outcome) -> _Outcome:
         """``plan_`` with the counters of every solve of this call."""
@@ -237,17 +242,17 @@ def _optimise(
         )
 
         if best is not None and best.sol is not None:
-            # ``best`` is the last plan that passed every check, refined for optimality alone
-            # (minimum time): keep it if this one is slower, or still fails a check with no
-            # refinement left. Durations, not objectives, are compared: the mesh term differs
-            # from mesh to mesh.
-            slower = sol is None or sol.duration > best.sol.duration
-            if slower or (bad and (not refine or refinements >= MAX_REFINEMENTS)):
+            # ``best`` is the last plan that passed every check, refined for optimality alone:
+            # keep it if this one is worse, or still fails a check with no refinement left.
+            # The objective proper is compared (the duration, or the torque-squared integral),
+            # not IPOPT's: the mesh term differs from mesh to mesh.
+            worse = sol is None or merit(sol) > merit(best.sol)
+            if worse or (bad and (not refine or refinements >= MAX_REFINEMENTS)):
                 return kept(best)
         if sol is None or not refine or refinements >= MAX_REFINEMENTS:
             return out
-        if not bad and refine_gain and w_time > 0.0 and run.lam_g is not None:
-            bad = mesh_limited_segments(layout, run.lam_g, run.w, q)
+        if not bad and refine_gain and run.lam_g is not None:
+            bad = mesh_limited_segments(layout, run.lam_g, run.w, q, merit(sol))
             best = out if bad else None
         if not bad:
             return out
@@ -272,6 +277,11 @@ def _objective_value(problem: PlanProblem, sol: Solution) -> float:
     """
     if problem.duration is None:
         return sol.duration
+    return _energy_value(problem, sol)
+
+
+def _energy_value(problem: PlanProblem, sol: Solution) -> float:
+    """int (T_L^2 + T_R^2) dt / T_max^2 [s] of ``sol``, exact for its linear torques."""
     T = sol.Z[::DEGREE, 5:7]
     a, b = T[:-1], T[1:]
     integral = float(np.sum(sol.h[:, None] * (a * a + a * b + b * b)) / 3.0)

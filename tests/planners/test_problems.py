@@ -4,6 +4,7 @@ the energy objective, cache reuse, optimality against a closed form, and validat
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,7 @@ from pydantic import ValidationError
 
 from planners import Objective, PlanProblem, PlanResult, PlanStatus, plan
 from planners.bounds import LIMIT_MARGIN
+from planners.solve import _guess_from_result, _objective_value, _optimise
 from planners.transcription import TranscriptionCache
 from tests.planners.helpers import (
     scenario_request,
@@ -179,6 +181,35 @@ def test_energy_objective_with_long_duration_uses_less_torque_squared() -> None:
     assert slow.verification.limit_ratios["motor_torque"] <= 1.001
     # the energy plan's objective is the torque-squared integral over T_max^2
     assert slow.objective_value == pytest.approx(e_slow / 0.6**2, rel=0.02)
+
+
+def test_energy_plan_is_converged_in_its_mesh() -> None:
+    """The energy optimum on the planner's final mesh is within 0.5 % of the same problem on
+    a mesh four times finer (the mesh-gain refinement covers the energy objective too;
+    before it did, docking at 1.5 x its minimum time was 1.6 % above: 0.4385 vs 0.4320)."""
+    cache = TranscriptionCache()
+    body = {**scenario_request("docking"), "objective": "energy", "duration": 8.9}
+    res = _plan(body, cache)
+    assert res.status is PlanStatus.optimal and res.objective_value is not None
+    problem = PlanProblem.from_request(body).resolved()
+    guess = _guess_from_result(res)
+    assert guess is not None
+    fine = _optimise(
+        problem,
+        guess,
+        tuple(4 * n for n in res.mesh),
+        w_time=0.0,
+        w_energy=1.0,
+        use_duration=True,
+        deadline=time.perf_counter() + 120.0,
+        cache=cache,
+        refine=False,
+    )
+    assert fine.run.status is PlanStatus.optimal and fine.sol is not None
+    reference = _objective_value(problem, fine.sol)
+    # observed +0.35 % (0.43304 vs 0.43155 on [48, 16] and [192, 64] intervals)
+    assert res.objective_value == pytest.approx(reference, rel=5e-3)
+    assert res.objective_value >= reference * (1 - 1e-4)
 
 
 def test_fixed_duration_with_time_objective_is_met() -> None:
