@@ -176,10 +176,10 @@ def _optimise(
     """Solve on ``intervals``, check, and refine up to MAX_REFINEMENTS times.
 
     A refinement doubles the intervals of the segments that fail the dense limit check, the
-    drift estimate or the kinematic consistency check (required), or, for minimum time with
-    ``refine_gain``, of those whose mesh holds the objective (duration or torque-squared
-    integral) back by more than MESH_GAIN_TOLERANCE of it (optional: a worse result gives way
-    to the checked plan before it).
+    drift estimate or the kinematic consistency check (required), or, with ``refine_gain``,
+    of those whose mesh holds the objective (duration or torque-squared integral) back by
+    more than MESH_GAIN_TOLERANCE of it (optional: a worse result gives way to the checked
+    plan before it).
     ``refine=False`` solves once.
     """
     psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
