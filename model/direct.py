@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 
 from model.dynamics import NP, NU, NX, FloatArray, functions
 from model.params import RobotParams
+from model.vectorised import ColumnFunction
 
 DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-12
@@ -128,15 +129,19 @@ def interval_end_states(
     torque_end: ArrayLike,
     durations: ArrayLike,
     *,
-    rtol: float = 1e-8,
-    atol: float = 1e-10,
+    max_step: float = 0.04,
+    min_steps: int = 8,
 ) -> FloatArray:
-    """Integrate eq. (9) over many independent intervals at once (CVODES, mapped).
+    """Integrate eq. (9) over many independent intervals at once (RK4, vectorised).
 
     Interval j starts at state ``starts[j]`` (shape (n, 5)), lasts ``durations[j]`` [s]
     (shape (n,)) and has the motor torque linear from ``torque_start[j]`` to
-    ``torque_end[j]`` [N m] (shapes (n, 2)). Returns the end states, shape (n, 5).
-    Used to measure the local error of a discretised trajectory.
+    ``torque_end[j]`` [N m] (shapes (n, 2)). Each interval takes the same number of classical
+    RK4 steps, ``max(min_steps, ceil(max h / max_step))``, all intervals evaluated together
+    with NumPy (:mod:`model.vectorised`). Returns the end states, shape (n, 5). Used to
+    measure the local error of a discretised trajectory: with 8 steps over the scenario
+    suite's intervals (up to 0.56 s) the error of that measure is within 5 % of itself,
+    against CVODES at rtol 1e-12.
     """
     x0 = np.asarray(starts, dtype=float)
     T0 = np.asarray(torque_start, dtype=float)
@@ -145,6 +150,94 @@ def interval_end_states(
     n = h.size
     if x0.shape != (n, NX) or T0.shape != (n, NU) or T1.shape != (n, NU):
         raise ValueError("starts (n, 5), torque_start/torque_end (n, 2), durations (n,)")
-    pcols = np.vstack([T0.T, T1.T, h[None, :], np.repeat(params.vector()[:, None], n, axis=1)])
-    F = _interval_integrator(rtol, atol)
-    return np.asarray(F(x0.T, pcols), dtype=float).T
+    if n == 0:
+        return np.zeros((0, NX))
+    steps = max(min_steps, int(np.ceil(float(h.max()) / max_step)))
+    q = np.vstack([T0.T, T1.T, h[None, :], np.repeat(params.vector()[:, None], n, axis=1)])
+    (xf,) = _rk4_columns(steps)(x0.T, q)
+    return np.asarray(xf.T, dtype=float)
+
+
+@cache
+def _rk4_columns(substeps: int) -> ColumnFunction:
+    return ColumnFunction(_rk4_interval(substeps))
+
+
+#: largest step [s] of the fixed-step integrators below
+RK4_MAX_STEP = 5e-3
+
+
+@cache
+def _rk4_interval(substeps: int) -> ca.Function:
+    """``(x0 [5], q = (T0 [2], T1 [2], h, p [NP])) -> x(h)``: ``substeps`` classical RK4 steps
+    over an interval of length h with the torque linear from T0 to T1."""
+    x = ca.SX.sym("x", NX)
+    T0 = ca.SX.sym("T0", NU)
+    T1 = ca.SX.sym("T1", NU)
+    h = ca.SX.sym("h")
+    p = ca.SX.sym("p", NP)
+    f = functions()["f_motor"]
+    dt = h / substeps
+    xk = x
+    for k in range(substeps):
+        s0 = k / substeps
+        ds = 1.0 / substeps
+
+        def T(s: float) -> ca.SX:
+            return T0 + s * (T1 - T0)
+
+        k1 = f(xk, T(s0), p)
+        k2 = f(xk + dt / 2 * k1, T(s0 + ds / 2), p)
+        k3 = f(xk + dt / 2 * k2, T(s0 + ds / 2), p)
+        k4 = f(xk + dt * k3, T(s0 + ds), p)
+        xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    q = ca.vertcat(T0, T1, h, p)
+    return ca.Function("rk4_interval", [x, q], [xk], ["x0", "p"], ["xf"])
+
+
+def simulate_fixed_step(
+    params: RobotParams,
+    initial_state: ArrayLike,
+    t_samples: ArrayLike,
+    torques: ArrayLike,
+    t_out: ArrayLike | None = None,
+    *,
+    max_step: float = RK4_MAX_STEP,
+) -> DirectResult:
+    """:func:`simulate` with classical RK4 instead of CVODES, for checks on long plans.
+
+    Each interval of the merged sample/output grid gets the same number of RK4 steps, at
+    most ``max_step`` [s] long, over its exactly linear torque; the intervals are chained
+    natively (``mapaccum``). The local error is O(step^5) on a smooth right-hand side:
+    against CVODES at rtol 1e-10 it differs by micrometres over the scenario suite's plans
+    (``tests/model/test_direct_fixed_step.py``).
+    """
+    ts = np.asarray(t_samples, dtype=float)
+    T = np.asarray(torques, dtype=float)
+    x0 = np.asarray(initial_state, dtype=float).reshape(-1)
+    if ts.ndim != 1 or ts.size < 2 or not np.all(np.diff(ts) > 0):
+        raise ValueError("t_samples must be a strictly increasing 1-D array of >= 2 times")
+    if T.shape != (ts.size, NU) or x0.shape != (NX,):
+        raise ValueError("torques must have shape (K, 2) and initial_state shape (5,)")
+    to = ts.copy() if t_out is None else np.asarray(t_out, dtype=float).reshape(-1)
+    tol = 1e-12 * max(1.0, abs(ts[-1]))
+    if to.size == 0 or to.min() < ts[0] - tol or to.max() > ts[-1] + tol:
+        raise ValueError(f"t_out must lie inside [{ts[0]}, {ts[-1]}]")
+    to = np.clip(to, ts[0], ts[-1])
+    grid = np.union1d(ts, to)
+    grid = grid[np.concatenate(([True], np.diff(grid) > tol))]
+    if grid.size - 1 > MAX_INTERVALS:
+        raise ValueError(f"too many integration intervals ({grid.size - 1} > {MAX_INTERVALS})")
+    Tg = np.column_stack([np.interp(grid, ts, T[:, j]) for j in range(NU)])
+    h = np.diff(grid)
+    n = h.size
+    substeps = max(1, int(np.ceil(float(h.max()) / max_step - 1e-9)))
+    pcols = np.vstack(
+        [Tg[:-1].T, Tg[1:].T, h[None, :], np.repeat(params.vector()[:, None], n, axis=1)]
+    )
+    F = _rk4_interval(substeps).mapaccum("chain", n, ["x0"], ["xf"])
+    xf = np.asarray(F(x0=x0, p=pcols)["xf"], dtype=float)
+    states_grid = np.vstack([x0, xf.T])
+    idx = np.clip(np.searchsorted(grid, to - tol), 0, grid.size - 1)
+    torques_out = np.column_stack([np.interp(to, ts, T[:, j]) for j in range(NU)])
+    return DirectResult(t=to, states=states_grid[idx], torques=torques_out)

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from model.lumped import coefficients
 from model.params import GRAVITY, PARAM_ORDER, RobotParams
+from model.vectorised import ColumnFunction
 
 NX = 5  #: state size (x, y, psi, V, omega)
 NU = 2  #: input size (left, right)
@@ -139,14 +140,18 @@ def _columns(a: ArrayLike, width: int, name: str) -> FloatArray:
     return arr
 
 
+@cache
+def column_functions() -> dict[str, ColumnFunction]:
+    """:func:`functions` evaluated on many columns at once (:mod:`model.vectorised`)."""
+    return {name: ColumnFunction(f) for name, f in functions().items()}
+
+
 def _map_eval(fname: str, a: FloatArray, b: FloatArray, params: RobotParams) -> FloatArray:
-    f = functions()[fname]
     n = a.shape[0]
     if b.shape[0] != n:
         raise ValueError(f"row counts differ: {n} vs {b.shape[0]}")
-    # a CasADi Function given n columns per input evaluates itself n times (no map build)
-    out = f(a.T, b.T, params.vector())
-    return np.asarray(out, dtype=float).T
+    (out,) = column_functions()[fname](a.T, b.T, params.vector())
+    return np.asarray(out.T, dtype=float)
 
 
 def state_derivative(

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from model.dynamics import FloatArray
-from planners.collocation import radau_points
+from planners.collocation import DEGREE, radau_points
 from planners.guess import PathGuess
 from planners.problem import PlanProblem
-from planners.transcription import MESH_WEIGHT, MESH_WEIGHT_MIN, Layout
+from planners.transcription import MESH_WEIGHT, MESH_WEIGHT_MIN, PATH_POINTS, Layout
 
 #: the NLP imposes the point limits tightened by this fraction, so that the polynomials
 #: between collocation points (and the torques of eq. 15 on them) stay within DENSE_TOLERANCE
@@ -47,72 +47,76 @@ def nlp_bounds(
     use_corridor: bool = True,
     torque_scale: float = 1.0,
 ) -> Bounds:
+    """Bounds on w and on the rows g of :mod:`planners.transcription` for ``problem``.
+
+    ``psi_guess`` (S + 1,) are the guess's headings at the waypoints [rad]: a given heading
+    is met in the turn nearest to it."""
     lim = problem.limits
-    P, N, S = layout.n_points, layout.n_intervals, layout.n_segments
+    N, S = layout.n_intervals, layout.n_segments
     keep = 1.0 - LIMIT_MARGIN
     tmax = lim.motor_torque * torque_scale * keep
     v_hi = _inf(lim.speed) * keep
     v_lo = -v_hi if problem.allow_reverse else 0.0
     om = _inf(lim.angular_speed) * keep
-    lz = np.tile([-np.inf, -np.inf, -np.inf, v_lo, -om, -tmax, -tmax], (P, 1))
-    uz = np.tile([np.inf, np.inf, np.inf, v_hi, om, tmax, tmax], (P, 1))
+    lbw = np.full(layout.n_w, -np.inf)
+    ubw = np.full(layout.n_w, np.inf)
+    si, ti = layout.state_index, layout.torque_index
+    lbw[si[:, 3]], ubw[si[:, 3]] = v_lo, v_hi
+    lbw[si[:, 4]], ubw[si[:, 4]] = -om, om
+    lbw[ti], ubw[ti] = -tmax, tmax
+    lbw[layout.h_index], ubw[layout.h_index] = 1e-4, 1e3
+    for idx in (layout.c_index, layout.e_index):
+        lbw[idx], ubw[idx] = 0.0, 1e5
+    lbw[layout.d_index], ubw[layout.d_index] = 1e-3, 1e4
+    lbw[layout.fixed_index] = ubw[layout.fixed_index] = 0.0
     bp = layout.boundary_points()
     rate = lim.torque_rate
     free_ends = lim.motor_torque / rate < FREE_RAMP_TIME
     for k, wpt in enumerate(problem.waypoints):
-        i = int(bp[k])
-        lz[i, 0:2] = uz[i, 0:2] = (wpt.x, wpt.y)
+        i = si[int(bp[k])]
+        lbw[i[0:2]] = ubw[i[0:2]] = (wpt.x, wpt.y)
         if wpt.heading is not None:
             target = wpt.heading + 2 * math.pi * round((psi_guess[k] - wpt.heading) / (2 * math.pi))
-            lz[i, 2] = uz[i, 2] = target
+            lbw[i[2]] = ubw[i[2]] = target
         if wpt.stop or k in (0, S):
-            lz[i, 3:5] = uz[i, 3:5] = 0.0
+            lbw[i[3:5]] = ubw[i[3:5]] = 0.0
         if k in (0, S) and not free_ends:
-            lz[i, 5:7] = uz[i, 5:7] = 0.0
-    lbw = layout.pack(lz, np.full(N, 1e-4), np.full(S, 1e-3))
-    ubw = layout.pack(uz, np.full(N, 1e3), np.full(S, 1e4))
+            m = ti[int(bp[k]) // DEGREE]
+            lbw[m] = ubw[m] = 0.0
+    if use_duration and problem.duration is not None:
+        end = layout.e_index[-1]
+        lbw[end] = ubw[end] = problem.duration
 
-    n_def = layout.n_defects
     W, Pw, alat = (
         _inf(v) * keep for v in (lim.motor_speed, lim.motor_power, lim.lateral_acceleration)
     )
     pts = np.array([[w.x, w.y] for w in problem.waypoints])
     seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    seg_pt = layout.segment_of_point()
+    seg = layout.segment_of_interval()
     cw = _inf(problem.corridor) if use_corridor else math.inf
     magnitude = {"motor_speed": (W, W), "motor_power": (Pw, Pw), "lateral_acceleration": (alat,)}
-
-    def rows(seg: np.ndarray) -> tuple[FloatArray, FloatArray]:
-        """Lower/upper bounds of the path rows at points of segments ``seg``, flattened."""
-        n = seg.size
-        lo_cols: list[FloatArray] = []
-        hi_cols: list[FloatArray] = []
-        for fam in layout.families:
-            for bnd in magnitude.get(fam, ()):
-                lo_cols.append(np.full(n, -bnd))
-                hi_cols.append(np.full(n, bnd))
-        if "corridor" in layout.families:
-            lo_cols += [np.full(n, -cw), np.full(n, -cw)]
-            hi_cols += [np.full(n, cw), seg_len[seg] + cw]
-        if not lo_cols:
-            return np.zeros(0), np.zeros(0)
-        return np.column_stack(lo_cols).ravel(), np.column_stack(hi_cols).ravel()
-
-    lo_pts, hi_pts = rows(seg_pt)
-    lo_mid, hi_mid = rows(layout.segment_of_interval())
-    lo_rows = np.concatenate([lo_pts, lo_mid])
-    hi_rows = np.concatenate([hi_pts, hi_mid])
-    if use_duration and problem.duration is not None:
-        dur_lo = dur_hi = problem.duration
-    else:
-        dur_lo, dur_hi = 0.0, math.inf
-    mesh_lo = np.tile([0.0, -np.inf], N)
-    mesh_hi = np.tile([np.inf, 0.0], N)
+    lo_cols: list[FloatArray] = []
+    hi_cols: list[FloatArray] = []
+    for fam in layout.families:
+        for bnd in magnitude.get(fam, ()):
+            lo_cols.append(np.full(N, -bnd))
+            hi_cols.append(np.full(N, bnd))
+    if "corridor" in layout.families:
+        lo_cols += [np.full(N, -cw), np.full(N, -cw)]
+        hi_cols += [np.full(N, cw), seg_len[seg] + cw]
+    lbg = np.zeros(layout.n_g)
+    ubg = np.zeros(layout.n_g)
+    if lo_cols:
+        path = layout.rows("path")
+        lbg[path] = np.tile(np.column_stack(lo_cols), (1, PATH_POINTS))
+        ubg[path] = np.tile(np.column_stack(hi_cols), (1, PATH_POINTS))
+    # mesh rows: h - H_MIN phi d >= 0, h - H_MAX phi d <= 0
+    mesh = layout.rows("mesh")
+    lbg[mesh], ubg[mesh] = (0.0, -np.inf), (np.inf, 0.0)
     # torque-rate rows per interval: (dT_L, dT_R) - R h <= 0, (dT_L, dT_R) + R h >= 0
-    rate_lo = np.tile([-np.inf, -np.inf, 0.0, 0.0], N)
-    rate_hi = np.tile([0.0, 0.0, np.inf, np.inf], N)
-    lbg = np.concatenate([np.zeros(n_def), lo_rows, mesh_lo, rate_lo, np.zeros(S), [dur_lo]])
-    ubg = np.concatenate([np.zeros(n_def), hi_rows, mesh_hi, rate_hi, np.zeros(S), [dur_hi]])
+    rate_rows = layout.rows("rate")
+    lbg[rate_rows] = (-np.inf, -np.inf, 0.0, 0.0)
+    ubg[rate_rows] = (0.0, 0.0, np.inf, np.inf)
     return Bounds(lbw, ubw, lbg, ubg)
 
 
@@ -159,32 +163,30 @@ def guess_energy(problem: PlanProblem, guess: PathGuess) -> float:
 
 def nlp_parameters(
     problem: PlanProblem,
+    layout: Layout,
     w_time: float,
     w_energy: float,
     tau_ref: FloatArray,
-    n_intervals: int,
     energy_ref: float = 0.0,
 ) -> FloatArray:
-    """Parameter vector q (see :mod:`planners.transcription`) for ``problem``.
+    """Parameter vector q (see :mod:`planners.transcription`) for ``problem`` on ``layout``.
 
     ``tau_ref`` (S,) [s] are reference segment durations (those of the initial guess) that
-    scale the mesh term, ``n_intervals`` the mesh's total interval count, ``energy_ref`` [s]
-    the guess's torque-squared integral (see :func:`mesh_weight`; used when w_time = 0).
+    scale the mesh term, ``energy_ref`` [s] the guess's torque-squared integral (see
+    :func:`mesh_weight`; used when w_time = 0).
     """
     tau_ref = np.maximum(np.asarray(tau_ref, dtype=float), 1e-3)
     lim = problem.limits
     pts = np.array([[w.x, w.y] for w in problem.waypoints])
     u_scale = lim.motor_torque / 0.05
-    w_mesh = mesh_weight(
-        problem, tau_ref, n_intervals, minimum_time=w_time > 0.0, energy_ref=energy_ref
-    )
+    n = layout.n_intervals
+    w_mesh = mesh_weight(problem, tau_ref, n, minimum_time=w_time > 0.0, energy_ref=energy_ref)
     return np.concatenate(
         [
             problem.robot.vector(),
-            pts.ravel(),
             [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale, lim.torque_rate],
-            [w_mesh],
-            tau_ref,
+            [w_mesh / n],
+            layout.interval_parameters(tau_ref, pts),
         ]
     )
 

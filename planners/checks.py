@@ -9,7 +9,7 @@ import numpy as np
 from model.direct import interval_end_states
 from model.dynamics import FloatArray, state_derivative, wheel_torques_for
 from model.kinematics import window_inconsistency
-from planners.constraints import LIMIT_ROWS, limit_function
+from planners.constraints import LIMIT_ROWS, limit_columns
 from planners.problem import PlanProblem
 from planners.references import bounded_projection, hat_loads
 from planners.sampling import Solution
@@ -26,7 +26,8 @@ REFERENCE_OVERSAMPLING = 16  # fine-grid points per output sample for the projec
 
 def limit_values(problem: PlanProblem, z: FloatArray) -> FloatArray:
     """Rows of :data:`LIMIT_ROWS` at states z (K, 7), shape (K, 9)."""
-    return np.asarray(limit_function()(z.T, problem.robot.vector()), dtype=float).T
+    (values,) = limit_columns()(z.T, problem.robot.vector())
+    return np.asarray(values.T, dtype=float)
 
 
 def limit_ratios(problem: PlanProblem, values: FloatArray) -> dict[str, float]:

@@ -35,6 +35,7 @@ import casadi as ca
 
 from model.dynamics import NP, wheel_speeds
 from model.params import PARAM_ORDER
+from model.vectorised import ColumnFunction
 
 NZ = 7  #: collocation state size (x, y, psi, V, omega, T_L, T_R)
 
@@ -65,6 +66,12 @@ def limit_function() -> ca.Function:
     V, omega, T_L, T_R = z[3], z[4], z[5], z[6]
     values = ca.vertcat(T_L, T_R, V, omega, wm_l, wm_r, T_L * wm_l, T_R * wm_r, V * omega)
     return ca.Function("limits", [z, p], [values], ["z", "p"], ["values"])
+
+
+@cache
+def limit_columns() -> ColumnFunction:
+    """:func:`limit_function` evaluated on many columns at once (:mod:`model.vectorised`)."""
+    return ColumnFunction(limit_function())
 
 
 def corridor_offsets(z: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:

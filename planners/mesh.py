@@ -93,11 +93,11 @@ def mesh_limited_segments(
     the decision vector, ``q`` the parameter vector of the solve (the estimate is that of
     IPOPT's objective, whose time or energy weight is 1).
     """
-    lam = np.asarray(lam_g, dtype=float)[layout.mesh_row_slice()][0::2]
-    tau = np.asarray(w, dtype=float)[layout.tau_slice()]
+    lam = np.asarray(lam_g, dtype=float)[layout.rows("mesh")[:, 0]]
+    tau = layout.tau(w)
     seg = layout.segment_of_interval()
     phi = layout.nominal_fractions()
-    h = np.asarray(w, dtype=float)[layout.h_slice()]
+    h = np.asarray(w, dtype=float)[layout.h_index]
     w_mesh, tau_ref = layout.mesh_parameters(q)
     scale = phi * tau_ref[seg]
     pull = 2.0 * w_mesh / layout.n_intervals * (h - phi * tau[seg]) / scale**2

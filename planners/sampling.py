@@ -37,8 +37,7 @@ class Solution:
     @classmethod
     def from_w(cls, layout: Layout, w: FloatArray) -> Solution:
         Z, U, h = layout.unpack(w)
-        seg = layout.segment_of_interval()
-        tau = np.bincount(seg, weights=h, minlength=layout.n_segments).astype(float)
+        tau = layout.tau(w)
         t_start = np.concatenate([[0.0], np.cumsum(h)[:-1]])
         return cls(layout, Z, U, tau, t_start, h)
 

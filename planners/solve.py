@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from model.direct import simulate
+from model.direct import simulate_fixed_step
 from model.dynamics import FloatArray, wheel_speeds
 from model.srm import envelope_torque
 from planners.bounds import (
@@ -137,7 +137,7 @@ def _guess_from_result(prev: PlanResult) -> PathGuess | None:
 class _Outcome:
     run: _Run
     sol: Solution | None
-    tr: Transcription
+    layout: Layout
     cached: bool
     build_seconds: float
     refinements: int
@@ -211,12 +211,12 @@ def _optimise(
         )
 
     while True:
-        tr, cached = cache.get(Layout(intervals, families))
+        layout = Layout(intervals, families)
+        tr, cached = cache.get(layout)
         if not cached:
             build_s += tr.build_seconds
             cached_all = False
-        layout = tr.layout
-        q = nlp_parameters(problem, w_time, w_energy, tau_ref, layout.n_intervals, energy_ref)
+        q = nlp_parameters(problem, layout, w_time, w_energy, tau_ref, energy_ref)
         b = nlp_bounds(
             problem,
             layout,
@@ -238,7 +238,7 @@ def _optimise(
             bad |= _drifting_segments(problem, sol)
             bad |= inconsistent_segments(problem, sol)
         out = _Outcome(
-            run, sol, tr, cached_all, build_s, refinements, dense, solves, solve_s, iters
+            run, sol, layout, cached_all, build_s, refinements, dense, solves, solve_s, iters
         )
 
         if best is not None and best.sol is not None:
@@ -321,7 +321,7 @@ def _build_result(problem: PlanProblem, out: _Outcome, message: str) -> PlanResu
     wpt_times = sol.waypoint_times
     # open-loop re-simulation of the returned torque samples (linear interpolation)
     x0 = z[0, :5]
-    sim = simulate(robot, x0, t, T, t_out=wpt_times, rtol=1e-8, atol=1e-10)
+    sim = simulate_fixed_step(robot, x0, t, T, t_out=wpt_times)
     pts = np.array([[w.x, w.y] for w in problem.waypoints])
     err = np.linalg.norm(sim.states[:, 0:2] - pts, axis=1)
     zw, _ = sol.evaluate(wpt_times)
@@ -344,7 +344,7 @@ def _build_result(problem: PlanProblem, out: _Outcome, message: str) -> PlanResu
         status=out.run.status,
         message=message,
         solver=_solver_info(out),
-        mesh=list(out.tr.layout.intervals),
+        mesh=list(out.layout.intervals),
         duration=sol.duration,
         waypoint_times=wpt_times,
         objective_value=_objective_value(problem, sol),
@@ -466,7 +466,7 @@ def plan(
         refine_gain=hint is None,
     )
     if out.run.status.ok and out.sol is not None:
-        cache.remember_mesh(hint_key, out.tr.layout.intervals)
+        cache.remember_mesh(hint_key, out.layout.intervals)
         msg = "optimal" if out.run.status is PlanStatus.optimal else "solved to acceptable level"
         over = {k: v for k, v in out.dense.items() if v > 1 + DENSE_TOLERANCE}
         if over:
@@ -484,6 +484,6 @@ def plan(
         status=status,
         message=diagnosis.message if diagnosis else f"solver stopped: {out.run.return_status}",
         solver=_solver_info(out),
-        mesh=list(out.tr.layout.intervals),
+        mesh=list(out.layout.intervals),
         diagnosis=diagnosis,
     )

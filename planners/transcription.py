@@ -1,59 +1,69 @@
-"""Direct collocation transcription of the multi-phase planning problem, cached by structure.
+"""Direct collocation transcription of the planning problem, assembled from one interval.
 
-Phases: one per waypoint segment k = 0..S-1 with its own free duration tau_k, split into
-N_k mesh intervals. The interval lengths h_j are decision variables (a moving mesh), so the
-solver can put mesh points where the torques switch; tau_k = sum of its h_j, and each h_j is
-kept within [H_MIN_FRACTION, H_MAX_FRACTION] x phi_j tau_k by linear rows, phi_j a nominal
-mesh graded towards the segment ends (:meth:`Layout.nominal_fractions`). Each interval
-carries the LGR degree-3 collocation of :mod:`planners.collocation` for
+Phases: one per waypoint segment k = 0..S-1 with its own duration tau_k, split into N_k mesh
+intervals, N = sum N_k in all. The interval lengths h_j are decision variables (a moving
+mesh), so the solver can put mesh points where the torques switch; each h_j is kept within
+[H_MIN_FRACTION, H_MAX_FRACTION] x phi_j tau_k, phi_j a nominal share graded towards the
+segment ends (:meth:`Layout.nominal_fractions`). Each interval carries the LGR degree-3
+collocation of :mod:`planners.collocation` for
 
     sdot = f(s, T, p),   s = (x, y, psi, V, omega),
 
 with f the corrected eq. (9) of :mod:`model.dynamics` (motor-side torques T = (T_L, T_R)).
 The torques are linear on each interval, T(t_j + tau h_j) = (1 - tau) T_j + tau T_j+1, so
-they are decision variables at the mesh points only and their values at the Radau points
-are those interpolants; the torque rate u_j = (T_j+1 - T_j) / h_j is constant per interval
-and |u_j| <= R is imposed as the linear rows
+they are decision variables at the mesh points only; the torque rate
+u_j = (T_j+1 - T_j) / h_j is constant per interval and |u_j| <= R is imposed as the rows
 
     (T_j+1 - T_j) / u_scale - (R / u_scale) h_j <= 0,
     (T_j+1 - T_j) / u_scale + (R / u_scale) h_j >= 0,
 
-so |T| <= T_max at the mesh points and |dT/dt| <= R hold at every instant. (Equivalent to
-torques as collocated states with piecewise-constant rates as controls, with 6 fewer
-variables and defects per interval.) States are shared at interval and phase boundaries
-(continuity is structural).
+so |T| <= T_max at the mesh points and |dT/dt| <= R hold at every instant.
 
-Decision vector ``w = (vec S [5 x P], vec T [2 x (N + 1)], h [N], tau [S])`` with
-P = 1 + 3 N points; the segment durations tau are explicit variables tied by one row each
-to their h_j, which keeps the mesh rows and the mesh term sparse.
-Parameter vector ``q = (robot p [NP], waypoints [2 (S+1)], T_scale, w_time, w_energy,
-w_reg, u_scale, R, w_mesh, tau_ref [S])``.
+**One interval, mapped.** Every interval has the same variables and rows; what tells
+intervals and segments apart (which segment an interval belongs to, its nominal share, its
+segment's corridor ends) are per-interval parameters, and waypoints, headings, stops and
+limit values are bounds. So the NLP's structure depends only on N and the active limit
+families, and it is assembled from one SX function of one interval (its rows, objective,
+gradient, sparse Jacobian and the upper triangle of its Lagrangian Hessian), mapped over the N
+intervals; the global Jacobian and Hessian are those blocks scattered by constant index
+arrays. Building costs milliseconds and is nearly independent of N; the same built solver
+serves every request with the same N and families (:class:`TranscriptionCache`).
 
-Objective:  w_time sum tau_k + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
+Decision vector ``w = (head [9], block_0 [21], ..., block_N-1 [21], tail [1])``:
+
+- head: s_0 (5) and T_0 (2) at the start, c_-1 = 0 and e_-1 = 0 (fixed);
+- block j: the states at the three Radau points of interval j (3 x 5, the last is the
+  interval's end, shared with the next interval: continuity is structural), T_j+1 (2),
+  h_j, and three linear bookkeeping variables
+  c_j = a_j c_j-1 + h_j (the time since its segment began; a_j = 0 at a segment's first
+  interval, 1 otherwise), d_j = b_j d_j+1 + (1 - b_j) c_j (its segment's duration tau_k,
+  passed back from the segment's last interval; b_j = 0 there, 1 otherwise) and
+  e_j = e_j-1 + h_j (the time at its end; e_N-1 is the duration);
+- tail: d_N = 0 (fixed).
+
+Parameter vector ``q = (robot p [NP], T_scale, w_time, w_energy, w_reg, u_scale, R,
+w_mesh / N, then per interval (phi_j, tau_ref,k, a_j, b_j, W_k [2], W_k+1 [2]))``.
+
+Rows of interval j, in order (:data:`ROW_KINDS`): collocation defects (5 x 3, = 0); at its
+three Radau points and at its midpoint (tau = 1/2, where a product such as T omega_m of a
+linear T and a cubic omega_m is least watched by the points) the active general limit rows
+(those of :data:`planners.constraints.G_ROWS` whose limit is given) and, with a corridor,
+the two corridor offsets of its segment; the mesh-ratio rows h_j - H_MIN phi_j d_j >= 0 and
+h_j - H_MAX phi_j d_j <= 0; the four torque-rate rows; the three bookkeeping rows (= 0).
+The start point is not an interval's Radau point; its state is fixed by bounds.
+
+Objective:  w_time sum h_j + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
             + w_reg int (u_L^2 + u_R^2) / u_scale^2 dt   (exact: Radau quadrature, and
                                                           h u^2 = (T_j+1 - T_j)^2 / h)
             + w_mesh mean_j ((h_j - phi_j tau_k) / (phi_j tau_ref,k))^2.
 
-The mesh term is a convex quadratic in (h, tau) (tau_ref,k, a reference duration of segment
+The mesh term is a convex quadratic in (h, d) (tau_ref,k, a reference duration of segment
 k, is a parameter, see :func:`planners.bounds.nlp_parameters`). It makes the mesh unique
 where the solution does not care where its points are and, being convex, it gives IPOPT
 positive curvature along the mesh directions that the bilinear terms h_j f(z) of the defects
-lack: the cached solves of the scenario suite take 13-22 iterations, against 32-99 with
-the earlier non-convex 1e-2 mean_j (h_j / (phi_j tau_k) - 1)^2 (``bench/README.md``). Its price is a
-bias: the mesh moves less than it would for free, worth 0.05-0.25 % of the duration; the
-refinement's gain estimate (:func:`planners.mesh.mesh_limited_segments`) counts its pull.
-
-Constraints g, in order: collocation defects (5 x 3 per interval, = 0); per point the
-active general limit rows (those of :data:`planners.constraints.G_ROWS` whose limit is given)
-and, with a corridor, the two corridor offsets of its segment; the same rows at every
-interval's midpoint (tau = 1/2, where a product such as T omega_m of a linear T and a cubic
-omega_m is least watched by the points); the mesh-ratio rows (2 per interval); the
-torque-rate rows (4 per interval); tau_k - sum h_j = 0 (one per segment); the total
-duration sum tau_k.
-Waypoint positions, headings, stops and the simple limits are bounds on w, and every
-limit's magnitude is a bound, so one built NLP serves every request with the same
-per-segment interval counts and the same set of active limit families: only bounds and q
-change.
+lack. Its price is a bias: the mesh moves less than it would for free, worth 0.05-0.25 % of
+the duration; the refinement's gain estimate (:func:`planners.mesh.mesh_limited_segments`)
+counts its pull.
 """
 
 from __future__ import annotations
@@ -62,6 +72,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cache, cached_property
 from threading import Lock
 from typing import Any
 
@@ -76,13 +87,24 @@ from planners.collocation import (
     quadrature_weights,
     radau_points,
 )
-from planners.constraints import G_ROWS, NZ, corridor_offsets, limit_function
+from planners.constraints import NZ, corridor_offsets, limit_function
 
 NU = 2  #: torques per point (T_L, T_R)
 NS = NZ - NU  #: vehicle states per point (x, y, psi, V, omega)
-N_QEXTRA = 7  # T_scale, w_time, w_energy, w_reg, u_scale, rate, w_mesh
-ROWS_PER_POINT = len(G_ROWS) + 2
-CACHE_SIZE = 32
+#: global parameters after the robot's: T_scale, w_time, w_energy, w_reg, u_scale, rate,
+#: w_mesh / N
+N_QEXTRA = 7
+NQG = NP + N_QEXTRA
+#: per-interval parameters: phi_j, tau_ref,k, a_j, b_j, W_k (2), W_k+1 (2)
+NQL = 8
+HEAD = NS + NU + 2  #: s_0, T_0, c_-1, e_-1
+BLOCK = DEGREE * NS + NU + 4  #: three Radau states, T_j+1, h_j, c_j, d_j, e_j
+TAIL = 1  #: d_N
+#: offsets inside a block
+_B_STATES, _B_T, _B_H, _B_C, _B_D, _B_E = 0, DEGREE * NS, DEGREE * NS + NU, 18, 19, 20
+#: one interval's local vector: s_j (5), T_j (2), c_j-1, e_j-1, block j (21), d_j+1
+NL = NS + NU + 2 + BLOCK + 1
+CACHE_SIZE = 48
 HINTS_SIZE = 256
 H_MIN_FRACTION = 0.5
 H_MAX_FRACTION = 2.0
@@ -104,23 +126,52 @@ FAMILY_ROWS: dict[str, tuple[int, ...]] = {
     "motor_power": (6, 7),
     "lateral_acceleration": (8,),
 }
+#: points of an interval where the path rows are imposed: its three Radau points, its middle
+PATH_POINTS = 4
+N_DEFECTS = NS * DEGREE
+N_MESH_ROWS = 2
+N_RATE_ROWS = 2 * NU
+N_LINK_ROWS = 3
 
 
-@dataclass
+def rows_per_point(families: tuple[str, ...]) -> int:
+    """Path rows at one point for the active ``families``."""
+    n = sum(len(FAMILY_ROWS[f]) for f in families if f in FAMILY_ROWS)
+    return n + (2 if "corridor" in families else 0)
+
+
+def interval_row_counts(families: tuple[str, ...]) -> dict[str, int]:
+    """Rows of one interval by kind, in their order."""
+    return {
+        "defects": N_DEFECTS,
+        "path": PATH_POINTS * rows_per_point(families),
+        "mesh": N_MESH_ROWS,
+        "rate": N_RATE_ROWS,
+        "link": N_LINK_ROWS,
+    }
+
+
+ROW_KINDS: tuple[str, ...] = ("defects", "path", "mesh", "rate", "link")
+
+
+@dataclass(frozen=True)
 class Layout:
-    """Index bookkeeping of one structure (mesh ``intervals`` per segment, active families)."""
+    """Index bookkeeping of one mesh: ``intervals`` per segment and the active families.
+
+    The NLP's structure is :attr:`key` (the interval count and the families); the split of
+    the intervals into segments only changes parameters and bounds.
+    """
 
     intervals: tuple[int, ...]
     families: tuple[str, ...] = ()
 
     @property
-    def key(self) -> tuple[tuple[int, ...], tuple[str, ...]]:
-        return self.intervals, self.families
+    def key(self) -> tuple[int, tuple[str, ...]]:
+        return self.n_intervals, self.families
 
     @property
     def rows_per_point(self) -> int:
-        n = sum(len(FAMILY_ROWS[f]) for f in self.families if f in FAMILY_ROWS)
-        return n + (2 if "corridor" in self.families else 0)
+        return rows_per_point(self.families)
 
     @property
     def n_segments(self) -> int:
@@ -136,21 +187,38 @@ class Layout:
 
     @property
     def n_w(self) -> int:
-        return NS * self.n_points + NU * (self.n_intervals + 1) + self.n_intervals + self.n_segments
+        return HEAD + BLOCK * self.n_intervals + TAIL
 
     @property
     def n_q(self) -> int:
-        return NP + 2 * (self.n_segments + 1) + N_QEXTRA + self.n_segments
+        return NQG + NQL * self.n_intervals
+
+    @property
+    def n_rows_interval(self) -> int:
+        return sum(interval_row_counts(self.families).values())
+
+    @property
+    def n_g(self) -> int:
+        return self.n_rows_interval * self.n_intervals
+
+    def rows(self, kind: str) -> np.ndarray:
+        """Global row indices of the rows of ``kind`` (see :data:`ROW_KINDS`), (N, k)."""
+        counts = interval_row_counts(self.families)
+        start = 0
+        for name in ROW_KINDS:
+            if name == kind:
+                break
+            start += counts[name]
+        j = np.arange(self.n_intervals)[:, None] * self.n_rows_interval
+        return j + start + np.arange(counts[kind])[None, :]
 
     def mesh_parameters(self, q: np.ndarray) -> tuple[float, np.ndarray]:
         """(w_mesh [s], tau_ref [S] [s]) of the mesh term from a parameter vector."""
         q = np.asarray(q, dtype=float).reshape(-1)
-        s = NP + 2 * (self.n_segments + 1) + N_QEXTRA
-        return float(q[s - 1]), q[s : s + self.n_segments].copy()
-
-    @property
-    def n_defects(self) -> int:
-        return NS * DEGREE * self.n_intervals
+        w_mesh = float(q[NQG - 1]) * self.n_intervals
+        QL = q[NQG:].reshape(self.n_intervals, NQL)
+        first = np.concatenate([[0], np.cumsum(self.intervals)[:-1]])
+        return w_mesh, QL[first, 1].copy()
 
     def nominal_fractions(self) -> np.ndarray:
         """phi_j, the nominal share of its segment's duration of each interval, shape (N,).
@@ -180,63 +248,145 @@ class Layout:
         """Point index of each waypoint, shape (S + 1,)."""
         return np.concatenate([[0], DEGREE * np.cumsum(self.intervals)])
 
-    def mesh_row_slice(self) -> slice:
-        """Rows of g holding the mesh-ratio rows, 2 per interval (minimum row first)."""
-        s = self.n_defects + self.rows_per_point * (self.n_points + self.n_intervals)
-        return slice(s, s + 2 * self.n_intervals)
+    def first_of_segment(self) -> np.ndarray:
+        """True at the first interval of each segment, shape (N,)."""
+        seg = self.segment_of_interval()
+        return np.concatenate([[True], seg[1:] != seg[:-1]])
 
-    def rate_row_slice(self) -> slice:
-        """Rows of g holding the torque-rate rows, 4 per interval (see the module docstring)."""
-        s = self.mesh_row_slice().stop
-        return slice(s, s + 2 * NU * self.n_intervals)
+    def last_of_segment(self) -> np.ndarray:
+        """True at the last interval of each segment, shape (N,)."""
+        seg = self.segment_of_interval()
+        return np.concatenate([seg[1:] != seg[:-1], [True]])
 
-    # slices into w
-    def s_slice(self) -> slice:
-        """The states (x, y, psi, V, omega) at every point, 5 x P."""
-        return slice(0, NS * self.n_points)
+    # ---- indices into w ----------------------------------------------------------------
 
-    def torque_slice(self) -> slice:
-        """The torques (T_L, T_R) at the mesh points, 2 x (N + 1)."""
-        s = NS * self.n_points
-        return slice(s, s + NU * (self.n_intervals + 1))
+    def _block(self, offset: int) -> np.ndarray:
+        return HEAD + BLOCK * np.arange(self.n_intervals) + offset
 
-    def h_slice(self) -> slice:
-        s = self.torque_slice().stop
-        return slice(s, s + self.n_intervals)
+    @cached_property
+    def state_index(self) -> np.ndarray:
+        """Index in w of the states (x, y, psi, V, omega) of every point, shape (P, 5)."""
+        out = np.empty((self.n_points, NS), dtype=np.int64)
+        out[0] = np.arange(NS)
+        r = np.arange(DEGREE)
+        start = self._block(_B_STATES)[:, None] + NS * r[None, :]  # (N, 3)
+        out[1:] = (start.reshape(-1)[:, None] + np.arange(NS)[None, :]).astype(np.int64)
+        return out
 
-    def tau_slice(self) -> slice:
-        s = self.h_slice().stop
-        return slice(s, s + self.n_segments)
+    @cached_property
+    def torque_index(self) -> np.ndarray:
+        """Index in w of the torques (T_L, T_R) at every mesh point, shape (N + 1, 2)."""
+        out = np.empty((self.n_intervals + 1, NU), dtype=np.int64)
+        out[0] = [NS, NS + 1]
+        out[1:] = self._block(_B_T)[:, None] + np.arange(NU)[None, :]
+        return out
+
+    @cached_property
+    def h_index(self) -> np.ndarray:
+        """Index in w of the interval lengths h_j, shape (N,)."""
+        return self._block(_B_H)
+
+    @cached_property
+    def c_index(self) -> np.ndarray:
+        """Index in w of c_j, the time since the interval's segment began, shape (N,)."""
+        return self._block(_B_C)
+
+    @cached_property
+    def d_index(self) -> np.ndarray:
+        """Index in w of d_j, the duration of the interval's segment, shape (N,)."""
+        return self._block(_B_D)
+
+    @cached_property
+    def e_index(self) -> np.ndarray:
+        """Index in w of e_j, the time at the interval's end, shape (N,)."""
+        return self._block(_B_E)
+
+    @property
+    def fixed_index(self) -> np.ndarray:
+        """The bookkeeping entries fixed at zero: c_-1, e_-1 and d_N."""
+        return np.array([NS + NU, NS + NU + 1, self.n_w - 1])
+
+    @cached_property
+    def local_index(self) -> np.ndarray:
+        """Index in w of every entry of every interval's local vector, shape (NL, N).
+
+        Interval j sees s_j (the previous interval's last state), T_j, c_j-1, e_j-1, its own
+        block and d_j+1 (the head and tail stand in at the ends)."""
+        N = self.n_intervals
+        blk = HEAD + BLOCK * np.arange(N)
+        prev = np.concatenate([[HEAD - BLOCK], blk[:-1]])  # a virtual block before the first
+        out = np.empty((NL, N), dtype=np.int64)
+        last_state = _B_STATES + (DEGREE - 1) * NS
+        for k in range(NS):
+            out[k] = np.where(np.arange(N) == 0, k, prev + last_state + k)
+        for k in range(NU):
+            out[NS + k] = np.where(np.arange(N) == 0, NS + k, prev + _B_T + k)
+        out[NS + NU] = np.where(np.arange(N) == 0, NS + NU, prev + _B_C)
+        out[NS + NU + 1] = np.where(np.arange(N) == 0, NS + NU + 1, prev + _B_E)
+        out[HEAD : HEAD + BLOCK] = blk[None, :] + np.arange(BLOCK)[:, None]
+        out[NL - 1] = np.concatenate([blk[1:] + _B_D, [self.n_w - 1]])
+        return out
+
+    # ---- packing -----------------------------------------------------------------------
+
+    def tau(self, w: np.ndarray) -> np.ndarray:
+        """Segment durations [s] of a decision vector: the sums of their h_j, shape (S,)."""
+        h = np.asarray(w, dtype=float).reshape(-1)[self.h_index]
+        return np.bincount(self.segment_of_interval(), weights=h, minlength=self.n_segments)
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Z [P, 7], U [N, 2], h [N]) from a decision vector: the full collocation state at
         every point (torques linear on each interval) and the torque rate of each interval."""
         w = np.asarray(w, dtype=float).reshape(-1)
         N = self.n_intervals
-        states = w[self.s_slice()].reshape(self.n_points, NS)
-        TM = w[self.torque_slice()].reshape(N + 1, NU)
-        h = w[self.h_slice()].copy()
+        states = w[self.state_index]
+        TM = w[self.torque_index]
+        h = w[self.h_index].copy()
         c = radau_points()
         inner = TM[:-1, None, :] * (1.0 - c[None, 1:, None]) + TM[1:, None, :] * c[None, 1:, None]
         T = np.concatenate([TM[:1], inner.reshape(DEGREE * N, NU)])
         U = (TM[1:] - TM[:-1]) / h[:, None]
         return np.column_stack([states, T]), U, h
 
-    def pack(self, Z: np.ndarray, h: np.ndarray, tau: np.ndarray | None = None) -> np.ndarray:
-        """Decision vector from Z [P, 7] (its torques are taken at the mesh points) and h
-        [N]; ``tau`` defaults to the per-segment sums of ``h``."""
-        if tau is None:
-            tau = np.bincount(self.segment_of_interval(), weights=h, minlength=self.n_segments)
+    def pack(self, Z: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """Decision vector from Z [P, 7] (its torques are taken at the mesh points) and h [N],
+        with the bookkeeping variables c, d, e consistent with h."""
         Z = np.asarray(Z, dtype=float)
-        TM = Z[::DEGREE, NS:NZ]
-        return np.concatenate([np.ravel(Z[:, :NS]), np.ravel(TM), np.ravel(h), np.ravel(tau)])
+        h = np.asarray(h, dtype=float).reshape(-1)
+        w = np.zeros(self.n_w)
+        w[self.state_index] = Z[:, :NS]
+        w[self.torque_index] = Z[::DEGREE, NS:NZ]
+        w[self.h_index] = h
+        seg = self.segment_of_interval()
+        e = np.cumsum(h)
+        seg_start = np.concatenate([[0.0], np.cumsum(np.bincount(seg, weights=h))])[seg]
+        w[self.c_index] = e - seg_start
+        w[self.d_index] = np.bincount(seg, weights=h, minlength=self.n_segments)[seg]
+        w[self.e_index] = e
+        return w
+
+    def interval_parameters(self, tau_ref: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
+        """The per-interval part of q, shape (N * NQL,): for each interval phi_j,
+        tau_ref,k, a_j, b_j and its segment's end points W_k, W_k+1 (``waypoints`` (S+1, 2))."""
+        seg = self.segment_of_interval()
+        QL = np.column_stack(
+            [
+                self.nominal_fractions(),
+                np.asarray(tau_ref, dtype=float)[seg],
+                (~self.first_of_segment()).astype(float),
+                (~self.last_of_segment()).astype(float),
+                waypoints[seg],
+                waypoints[seg + 1],
+            ]
+        )
+        return QL.reshape(-1)
 
 
 @dataclass
 class Transcription:
-    """A built NLP solver for one structure, plus its layout and build time."""
+    """A built NLP solver for one structure (:attr:`Layout.key`), plus its build time."""
 
-    layout: Layout
+    key: tuple[int, tuple[str, ...]]
     solver: ca.Function
     build_seconds: float
     solves: int = 0
@@ -274,113 +424,168 @@ class _DeadlineCallback(ca.Callback):
         return [ca.DM(1 if time.perf_counter() > self._deadline[0] else 0)]
 
 
-def _build_expressions(layout: Layout) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """(w, q, f, g) SX expressions of the NLP for ``layout``."""
-    S, N, P = layout.n_segments, layout.n_intervals, layout.n_points
-    w = ca.SX.sym("w", layout.n_w)
-    q = ca.SX.sym("q", layout.n_q)
-    St = ca.reshape(w[layout.s_slice()], NS, P)
-    TM = ca.reshape(w[layout.torque_slice()], NU, N + 1)
-    hv = w[layout.h_slice()]
-    tv = w[layout.tau_slice()]
-    p = q[:NP]
-    wp = ca.reshape(q[NP : NP + 2 * (S + 1)], 2, S + 1)
-    extra = NP + 2 * (S + 1)
-    T_scale, w_time, w_energy, w_reg, u_scale, rate, w_mesh = (
-        q[extra + i] for i in range(N_QEXTRA)
-    )
-    tau_ref = q[extra + N_QEXTRA :]
+@dataclass(frozen=True)
+class IntervalFunctions:
+    """One interval's SX functions of (v [NL], ql [NQL], qg [NQG]) and the sparsity of its
+    Jacobian and Hessian over v."""
+
+    rows: ca.Function  #: -> g_j (n_r,)
+    objective: ca.Function  #: -> f_j
+    gradient: ca.Function  #: -> (f_j, df_j/dv (NL,))
+    jacobian: ca.Function  #: -> (g_j, nonzeros of dg_j/dv)
+    hessian: ca.Function  #: (v, ql, qg, lam_f, lam_g) -> nonzeros of triu of the Hessian
+    jac_sparsity: ca.Sparsity
+    hess_sparsity: ca.Sparsity
+
+
+@cache
+def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
+    """The rows and objective of one interval (module docstring) and their derivatives."""
+    v = ca.SX.sym("v", NL)
+    ql = ca.SX.sym("ql", NQL)
+    qg = ca.SX.sym("qg", NQG)
+    p = qg[:NP]
+    T_scale, w_time, w_energy, w_reg, u_scale, rate, w_mesh_n = (qg[NP + i] for i in range(7))
+    phi, tau_ref, a, b = ql[0], ql[1], ql[2], ql[3]
+    w0, w1 = ql[4:6], ql[6:8]
+    o = HEAD
+    S = [v[0:NS]] + [v[o + NS * r : o + NS * (r + 1)] for r in range(DEGREE)]
+    T_prev, c_prev, e_prev = v[NS : NS + NU], v[NS + NU], v[NS + NU + 1]
+    T_next = v[o + _B_T : o + _B_T + NU]
+    h, c_j, d_j, e_j = v[o + _B_H], v[o + _B_C], v[o + _B_D], v[o + _B_E]
+    d_next = v[NL - 1]
 
     f_motor = functions()["f_motor"]
-    limits = limit_function()
     D = derivative_matrix()
     B = quadrature_weights()
-
-    c = radau_points()
-    # the torques are linear on each interval: T(tau) = (1 - tau) T_j + tau T_j+1
-    cols = [ca.vertcat(St[:, 0], TM[:, 0])]
-    for j in range(N):
-        for r in range(1, DEGREE + 1):
-            T_r = (1.0 - c[r]) * TM[:, j] + c[r] * TM[:, j + 1]
-            cols.append(ca.vertcat(St[:, DEGREE * j + r], T_r))
-    Z = ca.horzcat(*cols)  # (7, P), the full collocation state at every point
-
-    # one interval's defects and quadratures as a Function, inlined per interval
-    si = ca.SX.sym("si", NS, DEGREE + 1)
-    t0 = ca.SX.sym("t0", NU)
-    t1 = ca.SX.sym("t1", NU)
-    hi = ca.SX.sym("hi")
-    pi = ca.SX.sym("pi", NP)
+    cpt = radau_points()
+    T_at = [(1.0 - cpt[r]) * T_prev + cpt[r] * T_next for r in range(DEGREE + 1)]
     defects = []
     energy: ca.SX = ca.SX(0)
     for i in range(1, DEGREE + 1):
-        T_i = (1.0 - c[i]) * t0 + c[i] * t1
-        poly_d = sum(D[i, r] * si[:, r] for r in range(DEGREE + 1))
-        defects.append(poly_d - hi * f_motor(si[:, i], T_i, pi))
-        energy += B[i - 1] * hi * ca.sumsqr(T_i)
-    interval = ca.Function(
-        "interval",
-        [si, t0, t1, hi, pi],
-        [ca.vertcat(*defects), energy, ca.sumsqr(t1 - t0) / hi],
+        poly_d = sum(D[i, r] * S[r] for r in range(DEGREE + 1))
+        defects.append(poly_d - h * f_motor(S[i], T_at[i], p))
+        energy += B[i - 1] * h * ca.sumsqr(T_at[i])
+    limits = limit_function()
+    rows = [r for fam in families for r in FAMILY_ROWS.get(fam, ())]
+    Z = [ca.vertcat(S[r], T_at[r]) for r in range(DEGREE + 1)]
+    mid = interpolation_matrix(np.array([0.5]))[0]
+    zm = sum(mid[r] * Z[r] for r in range(DEGREE + 1))
+    path = []
+    for z in (*Z[1:], zm):
+        if rows:
+            lv = limits(z, p)
+            path.append(ca.vertcat(*[lv[r] for r in rows]))
+        if "corridor" in families:
+            path.append(corridor_offsets(z, w0, w1))
+    mesh = ca.vertcat(h - H_MIN_FRACTION * phi * d_j, h - H_MAX_FRACTION * phi * d_j)
+    dT = (T_next - T_prev) / u_scale
+    rate_rows = ca.vertcat(dT - rate / u_scale * h, dT + rate / u_scale * h)
+    link = ca.vertcat(c_j - a * c_prev - h, d_j - b * d_next - (1 - b) * c_j, e_j - e_prev - h)
+    g = ca.vertcat(*defects, *path, mesh, rate_rows, link)
+    f = (
+        w_time * h
+        + w_energy * energy / T_scale**2
+        + w_reg * ca.sumsqr(T_next - T_prev) / h / u_scale**2
+        + w_mesh_n * ((h - phi * d_j) / (phi * tau_ref)) ** 2
+    )
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", g.numel())
+    J = ca.jacobian(g, v)
+    H = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), v)[0])
+    args = [v, ql, qg]
+    return IntervalFunctions(
+        rows=ca.Function("interval_rows", args, [g]),
+        objective=ca.Function("interval_f", args, [f]),
+        gradient=ca.Function("interval_grad", args, [f, ca.gradient(f, v)]),
+        jacobian=ca.Function("interval_jac", args, [g, _nonzeros(J)]),
+        hessian=ca.Function("interval_hess", [*args, lam_f, lam_g], [_nonzeros(H)]),
+        jac_sparsity=J.sparsity(),
+        hess_sparsity=H.sparsity(),
     )
 
-    seg_of_int = layout.segment_of_interval()
-    seg_of_pt = layout.segment_of_point()
-    g_def = []
-    g_rate = []
-    energy_total: ca.SX = ca.SX(0)
-    reg_total: ca.SX = ca.SX(0)
-    for j in range(N):
-        s_j = St[:, DEGREE * j : DEGREE * j + DEGREE + 1]
-        dj, ej, rj = interval(s_j, TM[:, j], TM[:, j + 1], hv[j], p)
-        g_def.append(dj)
-        energy_total += ej
-        reg_total += rj
-        # |T_j+1 - T_j| <= R h_j as two linear rows per torque, scaled by u_scale
-        dT = (TM[:, j + 1] - TM[:, j]) / u_scale
-        g_rate.append(ca.vertcat(dT - rate / u_scale * hv[j], dT + rate / u_scale * hv[j]))
-    rows = [r for fam in layout.families for r in FAMILY_ROWS.get(fam, ())]
-    g_path = []
-    for i in range(P):
-        k = int(seg_of_pt[i])
-        if rows:
-            lv = limits(Z[:, i], p)
-            g_path.append(ca.vertcat(*[lv[r] for r in rows]))
-        if "corridor" in layout.families:
-            g_path.append(corridor_offsets(Z[:, i], wp[:, k], wp[:, k + 1]))
-    # the same rows at every interval's midpoint (tau = 1/2 of the state polynomial)
-    mid = interpolation_matrix(np.array([0.5]))[0]
-    for j in range(N):
-        k = int(seg_of_int[j])
-        zm = sum(mid[r] * Z[:, DEGREE * j + r] for r in range(DEGREE + 1))
-        if rows:
-            lv = limits(zm, p)
-            g_path.append(ca.vertcat(*[lv[r] for r in rows]))
-        if "corridor" in layout.families:
-            g_path.append(corridor_offsets(zm, wp[:, k], wp[:, k + 1]))
-    # mesh-ratio rows: h_j - H_MIN phi_j tau_k >= 0 and h_j - H_MAX phi_j tau_k <= 0
-    g_mesh = []
-    mesh_pen: ca.SX = ca.SX(0)
-    starts = np.concatenate([[0], np.cumsum(layout.intervals)])
-    phi = layout.nominal_fractions()
-    g_tau = [tv[k] - ca.sum1(hv[int(starts[k]) : int(starts[k + 1])]) for k in range(S)]
-    for j in range(N):
-        k = int(seg_of_int[j])
-        tau_k = tv[k]
-        g_mesh.append(
-            ca.vertcat(
-                hv[j] - H_MIN_FRACTION * phi[j] * tau_k, hv[j] - H_MAX_FRACTION * phi[j] * tau_k
-            )
-        )
-        mesh_pen += ((hv[j] - phi[j] * tau_k) / (phi[j] * tau_ref[k])) ** 2
-    f = (
-        w_time * ca.sum1(tv)
-        + w_energy * energy_total / T_scale**2
-        + w_reg * reg_total / u_scale**2
-        + w_mesh * mesh_pen / N
+
+def _nonzeros(M: ca.SX) -> ca.SX:
+    """The structural nonzeros of a sparse SX matrix as a dense column (CCS order)."""
+    return ca.vertcat(*[M.nz[k] for k in range(M.nnz())]) if M.nnz() else ca.SX(0, 1)
+
+
+def _ccs(
+    nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray
+) -> tuple[ca.Sparsity, np.ndarray]:
+    """The CCS sparsity of triplets (duplicates merged) and each triplet's nonzero index."""
+    key = cols.astype(np.int64) * nrow + rows.astype(np.int64)
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    new = np.concatenate([[True], sk[1:] != sk[:-1]])
+    nz_of_sorted = np.cumsum(new) - 1
+    where = np.empty_like(nz_of_sorted)
+    where[order] = nz_of_sorted
+    uniq = sk[new]
+    colind = np.searchsorted(uniq // nrow, np.arange(ncol + 1))
+    sp = ca.Sparsity(nrow, ncol, colind.tolist(), (uniq % nrow).tolist())
+    return sp, where
+
+
+def _expressions(layout: Layout) -> dict[str, Any]:
+    """The MX graph of the NLP of ``layout``'s structure: w, q, f, g and the derivative
+    functions IPOPT needs (grad_f, jac_g, hess_lag)."""
+    fn = interval_functions(layout.families)
+    N, n_r, n_w = layout.n_intervals, layout.n_rows_interval, layout.n_w
+    w = ca.MX.sym("w", n_w)
+    q = ca.MX.sym("q", layout.n_q)
+    qg = q[:NQG]
+    QL = ca.reshape(q[NQG:], NQL, N)
+    blocks = ca.reshape(w[HEAD : HEAD + BLOCK * N], BLOCK, N)
+    last_state = list(range((DEGREE - 1) * NS, DEGREE * NS))
+    carried = [*last_state, _B_T, _B_T + 1, _B_C, _B_E]
+    prev = ca.horzcat(w[0:HEAD], blocks[carried, 0 : N - 1])
+    d_next = ca.horzcat(blocks[_B_D, 1:N], w[n_w - 1])
+    V = ca.vertcat(prev, blocks, d_next)
+
+    g = ca.vec(fn.rows.map(N)(V, QL, qg))
+    f = ca.sum2(fn.objective.map(N)(V, QL, qg))
+    loc = layout.local_index
+
+    # Jacobian: each row belongs to one interval, so its nonzeros are a permutation of the
+    # intervals' own nonzeros
+    jr, jc = (np.asarray(a, dtype=np.int64) for a in fn.jac_sparsity.get_triplet())
+    rows = (np.arange(N)[:, None] * n_r + jr[None, :]).reshape(-1)
+    cols = loc[jc, :].T.reshape(-1)
+    sp_j, where_j = _ccs(n_r * N, n_w, rows, cols)
+    perm = np.empty_like(where_j)
+    perm[where_j] = np.arange(where_j.size)
+    g_j, jac_nz = fn.jacobian.map(N)(V, QL, qg)
+    jac = ca.MX(sp_j, ca.vec(jac_nz)[perm.tolist()])
+
+    # gradient: the intervals' gradients summed onto w
+    scatter = ca.DM(
+        ca.Sparsity.triplet(n_w, NL * N, loc.T.reshape(-1).tolist(), list(range(NL * N))), 1.0
     )
-    g = ca.vertcat(*g_def, *g_path, *g_mesh, *g_rate, *g_tau, ca.sum1(tv))
-    return w, q, f, g
+    f_g, grads = fn.gradient.map(N)(V, QL, qg)
+    grad = ca.densify(ca.mtimes(scatter, ca.vec(grads)))
+
+    # Hessian (upper triangle): the intervals' blocks summed where they overlap
+    hr, hc = (np.asarray(a, dtype=np.int64) for a in fn.hess_sparsity.get_triplet())
+    gr, gc = loc[hr, :].T.reshape(-1), loc[hc, :].T.reshape(-1)
+    sp_h, where_h = _ccs(n_w, n_w, np.minimum(gr, gc), np.maximum(gr, gc))
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", n_r * N)
+    hess_nz = fn.hessian.map(N)(V, QL, qg, lam_f, ca.reshape(lam_g, n_r, N))
+    add = ca.DM(
+        ca.Sparsity.triplet(sp_h.nnz(), where_h.size, where_h.tolist(), list(range(where_h.size))),
+        1.0,
+    )
+    hess = ca.MX(sp_h, ca.mtimes(add, ca.vec(hess_nz)))
+    return {
+        "w": w,
+        "q": q,
+        "f": f,
+        "g": g,
+        "grad_f": ca.Function("grad_f", [w, q], [ca.sum2(f_g), grad]),
+        "jac_g": ca.Function("jac_g", [w, q], [ca.vec(g_j), jac]),
+        "hess_lag": ca.Function("hess_lag", [w, q, lam_f, lam_g], [hess]),
+    }
 
 
 IPOPT_OPTIONS: dict[str, Any] = {
@@ -409,23 +614,32 @@ IPOPT_OPTIONS: dict[str, Any] = {
 
 
 def build(layout: Layout) -> Transcription:
-    """Build the IPOPT solver for ``layout`` (expanded SX, exact Hessian)."""
+    """Build the IPOPT solver for ``layout``'s structure (exact Hessian, MUMPS)."""
     t0 = time.perf_counter()
-    w, q, f, g = _build_expressions(layout)
+    ex = _expressions(layout)
     deadline = [float("inf")]
     cb = _DeadlineCallback(
-        f"deadline_{id(layout)}", layout.n_w, int(g.numel()), layout.n_q, deadline
+        f"deadline_{layout.n_intervals}_{id(deadline)}",
+        layout.n_w,
+        layout.n_g,
+        layout.n_q,
+        deadline,
     )
     opts: dict[str, Any] = {
         "ipopt": dict(IPOPT_OPTIONS),
         "print_time": False,
         "error_on_fail": False,
+        "calc_lam_p": False,
+        "grad_f": ex["grad_f"],
+        "jac_g": ex["jac_g"],
+        "hess_lag": ex["hess_lag"],
         "iteration_callback": cb,
         "iteration_callback_step": DEADLINE_CHECK_EVERY,
         "iteration_callback_ignore_errors": False,
     }
-    solver = ca.nlpsol("planner", "ipopt", {"x": w, "p": q, "f": f, "g": g}, opts)
-    tr = Transcription(layout, solver, time.perf_counter() - t0, deadline=deadline)
+    nlp = {"x": ex["w"], "p": ex["q"], "f": ex["f"], "g": ex["g"]}
+    solver = ca.nlpsol("planner", "ipopt", nlp, opts)
+    tr = Transcription(layout.key, solver, time.perf_counter() - t0, deadline=deadline)
     tr._callback = cb  # type: ignore[attr-defined]  # keep the callback alive
     return tr
 
@@ -435,9 +649,7 @@ class TranscriptionCache:
 
     def __init__(self, size: int = CACHE_SIZE) -> None:
         self._size = size
-        self._items: OrderedDict[tuple[tuple[int, ...], tuple[str, ...]], Transcription] = (
-            OrderedDict()
-        )
+        self._items: OrderedDict[tuple[int, tuple[str, ...]], Transcription] = OrderedDict()
         self._lock = Lock()
         self.builds = 0
         #: refined mesh of a request (keyed by the problem's JSON): the same request again
@@ -445,7 +657,7 @@ class TranscriptionCache:
         self._hints: OrderedDict[str, tuple[int, ...]] = OrderedDict()
 
     def get(self, layout: Layout) -> tuple[Transcription, bool]:
-        """(transcription, was_cached) for ``layout``."""
+        """(transcription, was_cached) for ``layout``'s structure."""
         key = layout.key
         with self._lock:
             if key in self._items:

@@ -205,7 +205,9 @@ def test_energy_plan_is_converged_in_its_mesh() -> None:
         cache=cache,
         refine=False,
     )
-    assert fine.run.status is PlanStatus.optimal and fine.sol is not None
+    # the reference only needs to be converged: IPOPT sometimes stops it at its acceptable
+    # level one iteration before its tolerance (same objective to 1e-8)
+    assert fine.run.status.ok and fine.sol is not None
     reference = _objective_value(problem, fine.sol)
     # observed +0.35 % (0.43304 vs 0.43155 on [48, 16] and [192, 64] intervals)
     assert res.objective_value == pytest.approx(reference, rel=5e-3)

@@ -1,9 +1,12 @@
-"""The NLP layout of :mod:`planners.transcription` against independent NumPy evaluations.
+"""The NLP of :mod:`planners.transcription` against independent evaluations.
 
-The decision vector holds the five states at every collocation point and the torques at the
-mesh points only; these tests pin down what that means: the torques between mesh points are
-the linear interpolants, the rate rows are (T_j+1 - T_j) -+ R h_j, the rows of g and their
-bounds line up, and the mesh term is the stated convex quadratic.
+The decision vector holds the five states at every collocation point, the torques at the
+mesh points only, the interval lengths and three bookkeeping variables per interval; the NLP
+is assembled from one interval function mapped over all intervals, with the Jacobian and
+Hessian scattered from the intervals' own blocks. These tests pin down what that means: the
+torques between mesh points are the linear interpolants, the rows of g and their bounds line
+up, the bookkeeping rows hold for a packed vector, the assembled derivatives equal CasADi's
+own derivatives of the assembled g and f, and the mesh term is the stated convex quadratic.
 """
 
 from __future__ import annotations
@@ -12,11 +15,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from model.dynamics import state_derivative
 from planners import PlanProblem
 from planners.bounds import ENERGY_MESH_SHARE, mesh_weight, nlp_bounds, nlp_parameters
-from planners.collocation import radau_points
+from planners.collocation import derivative_matrix, radau_points
 from planners.constraints import NZ
-from planners.transcription import FAMILIES, Layout, _build_expressions
+from planners.transcription import FAMILIES, Layout, _expressions
 
 INTERVALS = (4, 5, 3)
 PROBLEM = PlanProblem.from_request(
@@ -33,84 +37,162 @@ PROBLEM = PlanProblem.from_request(
         "corridor": 0.4,
     }
 )
+TAU_REF = np.array([1.5, 1.2, 1.0])
 
 
-def _random_w(layout: Layout, seed: int = 1) -> np.ndarray:
+def _random_point(layout: Layout, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """A packed decision vector (bookkeeping consistent) from random states and h."""
     rng = np.random.default_rng(seed)
-    w = rng.normal(size=layout.n_w)
-    w[layout.h_slice()] = rng.uniform(0.1, 0.5, layout.n_intervals)
-    return w
+    Z = rng.normal(size=(layout.n_points, NZ))
+    h = rng.uniform(0.1, 0.5, layout.n_intervals)
+    return layout.pack(Z, h), Z
+
+
+def _g(layout: Layout, w: np.ndarray, q: np.ndarray) -> np.ndarray:
+    ex = _expressions(layout)
+    return np.asarray(ca.Function("g", [ex["w"], ex["q"]], [ex["g"]])(w, q)).ravel()
 
 
 def test_pack_unpack_round_trip_and_linear_torques() -> None:
     layout = Layout(INTERVALS, FAMILIES)
-    w = _random_w(layout)
+    w, Z0 = _random_point(layout)
     Z, U, h = layout.unpack(w)
     assert Z.shape == (layout.n_points, NZ) and U.shape == (layout.n_intervals, 2)
-    np.testing.assert_array_equal(layout.pack(Z, h, w[layout.tau_slice()]), w)
+    np.testing.assert_array_equal(Z[:, :5], Z0[:, :5])
+    np.testing.assert_array_equal(layout.pack(Z, h), w)
     # torques at the Radau points of interval j: (1 - c) T_j + c T_j+1, with T at mesh points
     c = radau_points()
-    TM = w[layout.torque_slice()].reshape(-1, 2)
+    TM = w[layout.torque_index]
     for j in range(layout.n_intervals):
         for r in range(4):
             want = (1 - c[r]) * TM[j] + c[r] * TM[j + 1]
             np.testing.assert_allclose(Z[3 * j + r, 5:7], want, rtol=0, atol=1e-15)
         np.testing.assert_allclose(U[j] * h[j], TM[j + 1] - TM[j], rtol=0, atol=1e-15)
+    # bookkeeping: c = time since the segment began, d = its duration, e = time at the end
+    seg = layout.segment_of_interval()
+    tau = layout.tau(w)
+    np.testing.assert_allclose(w[layout.d_index], tau[seg], rtol=1e-14)
+    np.testing.assert_allclose(w[layout.e_index], np.cumsum(h), rtol=1e-14)
+    last = layout.last_of_segment()
+    np.testing.assert_allclose(w[layout.c_index][last], tau, rtol=1e-14)
+    # every entry of w has one meaning
+    parts = [
+        layout.state_index.ravel(),
+        layout.torque_index.ravel(),
+        layout.h_index,
+        layout.c_index,
+        layout.d_index,
+        layout.e_index,
+        layout.fixed_index,
+    ]
+    every = np.sort(np.concatenate(parts))
+    np.testing.assert_array_equal(every, np.arange(layout.n_w))
 
 
 def test_rows_and_bounds_line_up() -> None:
     problem = PROBLEM.resolved()
     layout = Layout(INTERVALS, FAMILIES)
-    w_sym, q_sym, _, g_sym = _build_expressions(layout)
-    tau_ref = np.array([1.5, 1.2, 1.0])
-    q = nlp_parameters(problem, 1.0, 0.0, tau_ref, layout.n_intervals)
+    q = nlp_parameters(problem, layout, 1.0, 0.0, TAU_REF)
     assert q.size == layout.n_q
     b = nlp_bounds(problem, layout, np.zeros(len(INTERVALS) + 1), use_duration=False)
     assert b.lbw.size == b.ubw.size == layout.n_w
-    assert b.lbg.size == b.ubg.size == g_sym.numel()
+    assert b.lbg.size == b.ubg.size == layout.n_g
 
-    w = _random_w(layout)
-    g = np.asarray(ca.Function("g", [w_sym, q_sym], [g_sym])(w, q)).ravel()
+    w, _ = _random_point(layout)
+    g = _g(layout, w, q)
+    assert g.size == layout.n_g
     # rate rows: [dT_L - R h, dT_R - R h, dT_L + R h, dT_R + R h] / u_scale per interval
-    TM = w[layout.torque_slice()].reshape(-1, 2)
-    h = w[layout.h_slice()]
+    TM = w[layout.torque_index]
+    h = w[layout.h_index]
     R = problem.limits.torque_rate
     u_scale = problem.limits.motor_torque / 0.05
     dT = np.diff(TM, axis=0)
     want = np.column_stack([dT - R * h[:, None], dT + R * h[:, None]]) / u_scale
-    np.testing.assert_allclose(g[layout.rate_row_slice()], want.ravel(), rtol=1e-12, atol=1e-14)
-    assert np.all(b.ubg[layout.rate_row_slice()].reshape(-1, 4)[:, :2] == 0.0)
-    assert np.all(b.lbg[layout.rate_row_slice()].reshape(-1, 4)[:, 2:] == 0.0)
+    rate = layout.rows("rate")
+    np.testing.assert_allclose(g[rate], want, rtol=1e-12, atol=1e-14)
+    assert np.all(b.ubg[rate][:, :2] == 0.0) and np.all(b.lbg[rate][:, 2:] == 0.0)
     # mesh rows: h_j - 0.5 phi_j tau_k >= 0, h_j - 2 phi_j tau_k <= 0
     phi = layout.nominal_fractions()
-    tau = w[layout.tau_slice()][layout.segment_of_interval()]
-    mesh = g[layout.mesh_row_slice()].reshape(-1, 2)
+    tau = layout.tau(w)[layout.segment_of_interval()]
+    mesh = g[layout.rows("mesh")]
     np.testing.assert_allclose(mesh[:, 0], h - 0.5 * phi * tau, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(mesh[:, 1], h - 2.0 * phi * tau, rtol=1e-12, atol=1e-14)
-    # the last rows: tau_k - sum of its h_j, then the total duration
-    starts = np.concatenate([[0], np.cumsum(INTERVALS)])
-    tv = w[layout.tau_slice()]
-    sums = [tv[k] - h[starts[k] : starts[k + 1]].sum() for k in range(len(INTERVALS))]
-    np.testing.assert_allclose(g[-len(INTERVALS) - 1 : -1], sums, rtol=1e-12, atol=1e-14)
-    assert g[-1] == pytest.approx(tv.sum(), rel=1e-14)
+    # the bookkeeping rows vanish on a packed vector, and must
+    np.testing.assert_allclose(g[layout.rows("link")], 0.0, atol=1e-13)
+    assert np.all(b.lbg[layout.rows("link")] == 0.0) and np.all(b.ubg[layout.rows("link")] == 0.0)
+    # defects: sum_r D[i, r] s_r - h f(s_i, T_i) against NumPy's eq. (9)
+    Z, _, _ = layout.unpack(w)
+    D = derivative_matrix()
+    defects = g[layout.rows("defects")].reshape(layout.n_intervals, 3, 5)
+    for j in (0, 4, layout.n_intervals - 1):
+        pts = Z[3 * j : 3 * j + 4]
+        for i in range(1, 4):
+            fi = state_derivative(problem.robot, pts[i, :5], pts[i, 5:7])[0]
+            want = D[i] @ pts[:, :5] - h[j] * fi
+            np.testing.assert_allclose(defects[j, i - 1], want, rtol=1e-12, atol=1e-12)
+    # the duration is the last e; a fixed duration is its bound
+    fixed = PROBLEM.model_copy(update={"duration": 7.0})
+    bd = nlp_bounds(fixed, layout, np.zeros(4), use_duration=True)
+    assert bd.lbw[layout.e_index[-1]] == bd.ubw[layout.e_index[-1]] == 7.0
+
+
+def test_assembled_derivatives_equal_casadi_derivatives() -> None:
+    """The Jacobian and Hessian scattered from the intervals' blocks against CasADi's AD of
+    the assembled g and f (an independent derivation through the mapped graph)."""
+    problem = PROBLEM.resolved()
+    layout = Layout(INTERVALS, FAMILIES)
+    ex = _expressions(layout)
+    w_sym, q_sym = ex["w"], ex["q"]
+    lam_f = ca.MX.sym("lf")
+    lam_g = ca.MX.sym("lg", layout.n_g)
+    lag = lam_f * ex["f"] + ca.dot(lam_g, ex["g"])
+    ref = ca.Function(
+        "ref",
+        [w_sym, q_sym, lam_f, lam_g],
+        [
+            ca.gradient(ex["f"], w_sym),
+            ca.jacobian(ex["g"], w_sym),
+            ca.triu(ca.hessian(lag, w_sym)[0]),
+        ],
+    )
+    q = nlp_parameters(problem, layout, 1.0, 0.3, TAU_REF, energy_ref=0.7)
+    w, _ = _random_point(layout, seed=3)
+    rng = np.random.default_rng(4)
+    lg = rng.normal(size=layout.n_g)
+    grad_ref, jac_ref, hess_ref = (np.asarray(ca.densify(m)) for m in ref(w, q, 0.7, lg))
+    _, grad = ex["grad_f"](w, q)
+    _, jac = ex["jac_g"](w, q)
+    hess = ex["hess_lag"](w, q, 0.7, lg)
+    np.testing.assert_allclose(np.asarray(grad).ravel(), grad_ref.ravel(), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(ca.densify(jac)), jac_ref, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(ca.densify(hess)), hess_ref, rtol=1e-10, atol=1e-9)
+    assert float(np.abs(hess_ref).max()) > 1.0  # the check compares something
+
+
+def test_structure_depends_only_on_the_interval_count() -> None:
+    """Two meshes with the same interval count share one solver; the split into segments
+    only changes parameters and bounds."""
+    a, b = Layout((4, 5, 3), FAMILIES), Layout((6, 3, 3), FAMILIES)
+    assert a.key == b.key and a.n_w == b.n_w and a.n_g == b.n_g
+    assert Layout((4, 5, 4), FAMILIES).key != a.key
 
 
 def test_mesh_term_is_the_stated_quadratic() -> None:
     problem = PROBLEM.resolved()
     layout = Layout(INTERVALS, ())
-    w_sym, q_sym, f_sym, _ = _build_expressions(layout)
-    tau_ref = np.array([1.5, 1.2, 1.0])
-    q = nlp_parameters(problem, 1.0, 0.0, tau_ref, layout.n_intervals)
-    w = _random_w(layout)
-    w[layout.torque_slice()] = 0.0  # no torque-rate regularisation: f = sum tau + mesh term
-    f = float(ca.Function("f", [w_sym, q_sym], [f_sym])(w, q)) - w[layout.tau_slice()].sum()
+    ex = _expressions(layout)
+    q = nlp_parameters(problem, layout, 1.0, 0.0, TAU_REF)
+    w, _ = _random_point(layout)
+    w[layout.torque_index] = 0.0  # no torque-rate regularisation: f = sum h + mesh term
+    h = w[layout.h_index]
+    f = float(ca.Function("f", [ex["w"], ex["q"]], [ex["f"]])(w, q)) - h.sum()
     w_mesh, tau_ref_q = layout.mesh_parameters(q)
-    np.testing.assert_array_equal(tau_ref_q, tau_ref)
-    assert w_mesh == mesh_weight(problem, tau_ref, layout.n_intervals)
+    np.testing.assert_allclose(tau_ref_q, TAU_REF, rtol=1e-15)
+    assert w_mesh == pytest.approx(mesh_weight(problem, TAU_REF, layout.n_intervals), rel=1e-14)
     seg = layout.segment_of_interval()
     phi = layout.nominal_fractions()
-    h, tau = w[layout.h_slice()], w[layout.tau_slice()][seg]
-    want = w_mesh * np.mean(((h - phi * tau) / (phi * tau_ref[seg])) ** 2)
+    tau = layout.tau(w)[seg]
+    want = w_mesh * np.mean(((h - phi * tau) / (phi * TAU_REF[seg])) ** 2)
     assert f == pytest.approx(want, rel=1e-12)
 
 
