@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from model.direct import interval_end_states
+from model.direct import interval_end_states, simulate_fixed_step
 from model.dynamics import FloatArray, state_derivative, wheel_torques_for
 from model.kinematics import window_inconsistency
 from planners.constraints import LIMIT_ROWS, limit_columns
@@ -14,9 +14,17 @@ from planners.problem import PlanProblem
 from planners.references import bounded_projection, hat_loads
 from planners.sampling import Solution
 
-#: estimated open-loop drift at the goal [m] above which the mesh is refined
+#: open-loop drift [m] at the waypoints above which the mesh is refined, for routes up to
+#: DRIFT_LENGTH_SCALE long; longer routes allow it in proportion to their length (a heading
+#: error turns into a lateral error that grows with the distance driven)
 DRIFT_TOLERANCE = 4e-3
+DRIFT_LENGTH_SCALE = 100.0  # m
+#: largest RK4 step [s] of the drift simulation (errors of micrometres per interval)
+DRIFT_MAX_STEP = 0.04
 DENSE_TOLERANCE = 1e-3  # relative excess over a limit that triggers refinement
+#: share of an interval after its start where the eq. (15) torque is not judged (see
+#: :func:`dense_check`)
+TORQUE_EDGE = 0.02
 #: largest disagreement [m] of the sampled positions with the integral of the plan's own
 #: speed and heading over any CONSISTENCY_WINDOW [s] (:func:`inconsistent_segments`)
 CONSISTENCY_TOLERANCE = 1.5e-3
@@ -60,11 +68,22 @@ def sampled(problem: PlanProblem, sol: Solution, t: FloatArray) -> tuple[FloatAr
 def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], set[int]]:
     """Dense limit ratios and the segments where a limit is exceeded beyond tolerance.
 
-    The grid is the union of 12 points per mesh interval and the output sample times."""
+    The grid is the union of 12 points per mesh interval and the output sample times. The
+    torque is eq. (15) on the state polynomials, which involves their time derivative; an
+    LGR polynomial is collocated at its interval's Radau points and its end, not at its
+    start, so over the first TORQUE_EDGE of an interval its derivative carries the
+    discretisation's jump at the mesh point (up to 0.9 % of the torque limit on random
+    warehouse routes, at tau ~ 0.001) rather than the plan: the torque is not judged there
+    (the references integrate over it, :func:`torque_samples`; states and the other limits
+    are judged everywhere)."""
     t = np.union1d(sol.dense_times(), sample_times(sol.duration, problem.sample_period))
     z, zdot = sampled(problem, sol, t)
     vals = limit_values(problem, z)
     vals[:, 0:2] = reference_torques(problem, z, zdot)
+    # the interval evaluate() uses for each time (a mesh point belongs to the one it ends)
+    je = np.clip(np.searchsorted(sol.t_start, t, side="left") - 1, 0, sol.h.size - 1)
+    tau = (t - sol.t_start[je]) / sol.h[je]
+    vals[(tau < TORQUE_EDGE) & (t > 0.0), 0:2] = 0.0
     ratios = limit_ratios(problem, vals)
     lim = problem.limits.model_dump()
     bad: set[int] = set()
@@ -165,3 +184,29 @@ def inconsistent_segments(problem: PlanProblem, sol: Solution) -> set[int]:
     first = np.clip(np.searchsorted(wpt, over, side="right") - 1, 0, n_seg - 1)
     last = np.clip(np.searchsorted(wpt, over + CONSISTENCY_WINDOW, side="right") - 1, 0, n_seg - 1)
     return {int(k) for a, b in zip(first, last, strict=True) for k in range(a, b + 1)}
+
+
+def path_length(problem: PlanProblem) -> float:
+    """Sum of the chord lengths between consecutive waypoints [m]."""
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+
+
+def drift_tolerance(problem: PlanProblem) -> float:
+    """DRIFT_TOLERANCE [m], scaled up for routes longer than DRIFT_LENGTH_SCALE."""
+    return DRIFT_TOLERANCE * max(1.0, path_length(problem) / DRIFT_LENGTH_SCALE)
+
+
+def open_loop_drift(problem: PlanProblem, sol: Solution) -> float:
+    """Largest distance [m] at the waypoints between the plan and the robot of eq. (9) driven
+    open loop from the plan's start state by the plan's own torques (linear on each mesh
+    interval): the discretisation error that an open-loop run of the plan accumulates
+    (fixed-step RK4 of :func:`model.direct.simulate_fixed_step`, steps <= DRIFT_MAX_STEP)."""
+    t_mesh = np.concatenate([[0.0], np.cumsum(sol.h)])
+    T_mesh = sol.Z[::3, 5:7]
+    wpt = np.clip(sol.waypoint_times, 0.0, t_mesh[-1])
+    sim = simulate_fixed_step(
+        problem.robot, sol.Z[0, :5], t_mesh, T_mesh, t_out=wpt, max_step=DRIFT_MAX_STEP
+    )
+    planned = sol.Z[sol.layout.boundary_points(), 0:2]
+    return float(np.max(np.linalg.norm(sim.states[:, 0:2] - planned, axis=1)))

@@ -30,12 +30,13 @@ from planners.bounds import (
 )
 from planners.checks import (
     DENSE_TOLERANCE,
-    DRIFT_TOLERANCE,
     dense_check,
     drift_contributions,
+    drift_tolerance,
     inconsistent_segments,
     limit_ratios,
     limit_values,
+    open_loop_drift,
     sample_times,
     sampled,
     torque_samples,
@@ -148,14 +149,17 @@ class _Outcome:
 
 
 def _drifting_segments(problem: PlanProblem, sol: Solution) -> set[int]:
-    """Segments to refine so the estimated open-loop drift falls below DRIFT_TOLERANCE:
-    the largest contributors (see :func:`planners.checks.drift_contributions`) that together
-    hold at least half of the estimate."""
+    """Segments to refine when the plan's open-loop drift (:func:`planners.checks.
+    open_loop_drift`) exceeds :func:`planners.checks.drift_tolerance`: the largest
+    contributors to it (see :func:`planners.checks.drift_contributions`) that together hold
+    at least half of the estimate."""
+    if open_loop_drift(problem, sol) <= drift_tolerance(problem):
+        return set()
     d = drift_contributions(problem, sol)
     per_seg = np.bincount(
         sol.layout.segment_of_interval(), weights=d, minlength=sol.layout.n_segments
     )
-    return segments_holding_half(per_seg, DRIFT_TOLERANCE)
+    return segments_holding_half(per_seg, 0.0)
 
 
 def _optimise(
