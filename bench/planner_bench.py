@@ -11,7 +11,7 @@ A. every scenario of ``examples/scenarios/``: status, duration, mesh, iterations
    re-simulation errors; correctness and speed targets.
 B. optimality: ``straight-10m`` with the torque-rate limit lifted against its closed form, and
    every scenario's duration against a reference solve on a mesh four times finer (the
-   internal ``planners.solve._optimise`` with explicit intervals, seeded with our plan).
+   ``planners.solve.solve_on_mesh`` with explicit intervals, seeded with our plan).
 C. side by side:
    1. TOPP-RA time-parameterising a cubic spline through the waypoints, q = (x, y, psi) with
       psi the spline's tangent heading, the motor torques of eq. (9) as a second-order
@@ -50,7 +50,7 @@ from model.dynamics import functions, wheel_torques_for
 from model.inverse import torques_from_path
 from model.params import RobotParams
 from planners import PlanProblem, PlanResult, PlanStatus, plan, transcription
-from planners.solve import _guess_from_result, _optimise
+from planners.solve import _guess_from_result, solve_on_mesh
 from planners.transcription import TranscriptionCache
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -281,18 +281,13 @@ def section_b(runs: list[Run], skip_reference: bool) -> list[str]:
         guess = _guess_from_result(r.first)
         assert guess is not None
         fine = tuple(4 * n for n in r.first.mesh)
-        fixed = r.problem.duration is not None
         with _warm_barrier():
-            out = _optimise(
+            out = solve_on_mesh(
                 r.problem,
                 guess,
                 fine,
-                w_time=0.0 if fixed else 1.0,
-                w_energy=1.0 if fixed else 0.0,
-                use_duration=fixed,
                 deadline=time.perf_counter() + REFERENCE_TIME_LIMIT,
                 cache=TranscriptionCache(),
-                refine=False,
             )
         ref = out.sol.duration if out.sol is not None else math.nan
         rel = r.first.duration / ref - 1
@@ -301,7 +296,7 @@ def section_b(runs: list[Run], skip_reference: bool) -> list[str]:
         worst = max(worst, abs(rel)) if math.isfinite(rel) else math.inf
         print(
             f"{r.name:17s} {r.first.duration:9.4f} {ref:9.4f} {out.run.status.value:>10s} "
-            f"{sum(fine):6d} {out.build_seconds:7.2f} {out.solve_seconds:7.2f} {rel * 100:+8.3f}"
+            f"{sum(fine):6d} {0.0:7.2f} {out.run.seconds:7.2f} {rel * 100:+8.3f}"
         )
     print(f"  {_verdict(all_ok)} every scenario within 0.5 % of the 4x reference (worst ", end="")
     print(f"{worst * 100:.3f} %)")

@@ -13,6 +13,7 @@ of the fleet bench's speed targets, and its duration the yardstick of their qual
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -35,11 +36,11 @@ class ToppraResult:
 
 def _pieces(problem: PlanProblem) -> list[np.ndarray]:
     """Waypoint index ranges between stops (each piece starts and ends at rest)."""
-    cuts = [0] + [k for k, w in enumerate(problem.waypoints) if w.stop] + [
-        len(problem.waypoints) - 1
-    ]
+    cuts = (
+        [0] + [k for k, w in enumerate(problem.waypoints) if w.stop] + [len(problem.waypoints) - 1]
+    )
     cuts = sorted(set(cuts))
-    return [np.arange(a, b + 1) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    return [np.arange(a, b + 1) for a, b in itertools.pairwise(cuts)]
 
 
 def toppra_plan(problem: PlanProblem, gridpoints: int = GRIDPOINTS) -> ToppraResult:

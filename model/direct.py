@@ -12,7 +12,7 @@ chained with ``mapaccum`` so the whole profile is one native call.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -152,19 +152,51 @@ def interval_end_states(
         raise ValueError("starts (n, 5), torque_start/torque_end (n, 2), durations (n,)")
     if n == 0:
         return np.zeros((0, NX))
-    steps = max(min_steps, int(np.ceil(float(h.max()) / max_step)))
-    q = np.vstack([T0.T, T1.T, h[None, :], np.repeat(params.vector()[:, None], n, axis=1)])
-    (xf,) = _rk4_columns(steps)(x0.T, q)
+    steps = _steps(max(min_steps, int(np.ceil(float(h.max()) / max_step))))
+    q = np.vstack([T0.T, T1.T, h[None, :]])
+    (xf,) = _rk4_columns(steps, _key(params))(x0.T, q)
     return np.asarray(xf.T, dtype=float)
 
 
-@cache
-def _rk4_columns(substeps: int) -> ColumnFunction:
-    return ColumnFunction(_rk4_interval(substeps))
+def _key(params: RobotParams) -> tuple[float, ...]:
+    return tuple(float(v) for v in params.vector())
+
+
+def _steps(n: int) -> int:
+    """``n`` rounded up to 1, 2, 3, 4, 6, 8, 12, 16, ... (few distinct cached functions)."""
+    if n <= 4:
+        return n
+    p = 1 << (n - 1).bit_length()  # next power of two
+    return 3 * p // 4 if 3 * p // 4 >= n else p
+
+
+@lru_cache(maxsize=32)
+def _rk4_bound(substeps: int, p: tuple[float, ...]) -> ca.Function:
+    """:func:`_rk4_interval` for the robot of parameter vector ``p`` (folded in):
+    (x0 [5], (T0 [2], T1 [2], h)) -> x(h)."""
+    f = _rk4_interval(substeps)
+    x = ca.SX.sym("x0", NX)
+    q = ca.SX.sym("q", 2 * NU + 1)
+    xf = f(x, ca.vertcat(q, ca.DM(np.asarray(p, dtype=float))))
+    return ca.Function("rk4_robot", [x, q], [xf], ["x0", "p"], ["xf"])
+
+
+@lru_cache(maxsize=32)
+def _rk4_chain(substeps: int, p: tuple[float, ...]) -> ca.Function:
+    """RK4_CHUNK intervals of :func:`_rk4_bound` chained: (x0 [5], q [5, RK4_CHUNK]) ->
+    the states after each interval [5, RK4_CHUNK]."""
+    return _rk4_bound(substeps, p).mapaccum("chain", RK4_CHUNK, ["x0"], ["xf"])
+
+
+@lru_cache(maxsize=32)
+def _rk4_columns(substeps: int, p: tuple[float, ...]) -> ColumnFunction:
+    return ColumnFunction(_rk4_bound(substeps, p))
 
 
 #: largest step [s] of the fixed-step integrators below
-RK4_MAX_STEP = 5e-3
+RK4_MAX_STEP = 0.01
+#: intervals per native call of the chained integrator
+RK4_CHUNK = 512
 
 
 @cache
@@ -231,13 +263,24 @@ def simulate_fixed_step(
     Tg = np.column_stack([np.interp(grid, ts, T[:, j]) for j in range(NU)])
     h = np.diff(grid)
     n = h.size
-    substeps = max(1, int(np.ceil(float(h.max()) / max_step - 1e-9)))
-    pcols = np.vstack(
-        [Tg[:-1].T, Tg[1:].T, h[None, :], np.repeat(params.vector()[:, None], n, axis=1)]
-    )
-    F = _rk4_interval(substeps).mapaccum("chain", n, ["x0"], ["xf"])
-    xf = np.asarray(F(x0=x0, p=pcols)["xf"], dtype=float)
-    states_grid = np.vstack([x0, xf.T])
+    substeps = _steps(max(1, int(np.ceil(float(h.max()) / max_step - 1e-9))))
+    pcols = np.vstack([Tg[:-1].T, Tg[1:].T, h[None, :]])
+    # chained in chunks of one cached length (a mapaccum of n steps costs a build per n);
+    # the last chunk is padded with intervals of zero length, which leave the state alone
+    F = _rk4_chain(substeps, _key(params))
+    chunks = -(-n // RK4_CHUNK)
+    pad = chunks * RK4_CHUNK - n
+    if pad:
+        fill = np.repeat(pcols[:, -1:], pad, axis=1)
+        fill[2 * NU] = 0.0
+        pcols = np.hstack([pcols, fill])
+    xs = [x0[:, None]]
+    x = x0
+    for c in range(chunks):
+        out = np.asarray(F(x, pcols[:, c * RK4_CHUNK : (c + 1) * RK4_CHUNK]), dtype=float)
+        xs.append(out)
+        x = out[:, -1]
+    states_grid = np.hstack(xs)[:, : n + 1].T
     idx = np.clip(np.searchsorted(grid, to - tol), 0, grid.size - 1)
     torques_out = np.column_stack([np.interp(to, ts, T[:, j]) for j in range(NU)])
     return DirectResult(t=to, states=states_grid[idx], torques=torques_out)

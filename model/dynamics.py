@@ -24,7 +24,7 @@ is derived from it.
 
 from __future__ import annotations
 
-from functools import cache
+from functools import cache, lru_cache
 from typing import Any
 
 import casadi as ca
@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from model.lumped import coefficients
 from model.params import GRAVITY, PARAM_ORDER, RobotParams
-from model.vectorised import ColumnFunction
+from model.vectorised import ColumnFunction, bind
 
 NX = 5  #: state size (x, y, psi, V, omega)
 NU = 2  #: input size (left, right)
@@ -140,17 +140,19 @@ def _columns(a: ArrayLike, width: int, name: str) -> FloatArray:
     return arr
 
 
-@cache
-def column_functions() -> dict[str, ColumnFunction]:
-    """:func:`functions` evaluated on many columns at once (:mod:`model.vectorised`)."""
-    return {name: ColumnFunction(f) for name, f in functions().items()}
+@lru_cache(maxsize=64)
+def robot_column_function(fname: str, p: tuple[float, ...]) -> ColumnFunction:
+    """:func:`functions` ``fname`` for the robot of parameter vector ``p``, its parameters
+    folded in (:func:`model.vectorised.bind`), evaluated on many columns at once."""
+    return ColumnFunction(bind(functions()[fname], 2, p))
 
 
 def _map_eval(fname: str, a: FloatArray, b: FloatArray, params: RobotParams) -> FloatArray:
     n = a.shape[0]
     if b.shape[0] != n:
         raise ValueError(f"row counts differ: {n} vs {b.shape[0]}")
-    (out,) = column_functions()[fname](a.T, b.T, params.vector())
+    p = tuple(float(v) for v in params.vector())
+    (out,) = robot_column_function(fname, p)(a.T, b.T)
     return np.asarray(out.T, dtype=float)
 
 

@@ -69,6 +69,23 @@ _BINARY: dict[int, Callable[[Any, Any], Any]] = {
 }
 
 
+def bind(f: ca.Function, index: int, value: Any) -> ca.Function:
+    """``f`` with its input ``index`` replaced by the constant ``value``: an SX function of
+    the remaining inputs in which CasADi has folded every subexpression of the constant (for
+    eq. 9, the lumped coefficients of a robot: 365 -> 155 instructions for one RK4 step)."""
+    args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    fixed = ca.DM(np.asarray(value, dtype=float).reshape(f.sparsity_in(index).shape))
+    call: list[Any] = [fixed if i == index else a for i, a in enumerate(args)]
+    got = f(*call)
+    outs: list[Any] = list(got) if isinstance(got, (list, tuple)) else [got]
+    keep = [a for i, a in enumerate(args) if i != index]
+    names = [f.name_in(i) for i in range(f.n_in()) if i != index]
+    bound: ca.Function = ca.Function(
+        f"{f.name()}_bound", keep, outs, names, [f.name_out(o) for o in range(f.n_out())]
+    )
+    return bound
+
+
 class ColumnFunction:
     """``f`` (an SX function with dense inputs and outputs) evaluated column-wise.
 

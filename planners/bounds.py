@@ -46,11 +46,18 @@ def nlp_bounds(
     use_duration: bool,
     use_corridor: bool = True,
     torque_scale: float = 1.0,
+    start: FloatArray | None = None,
+    end: FloatArray | str = "goal",
+    duration: float | None = None,
 ) -> Bounds:
     """Bounds on w and on the rows g of :mod:`planners.transcription` for ``problem``.
 
     ``psi_guess`` (S + 1,) are the guess's headings at the waypoints [rad]: a given heading
-    is met in the turn nearest to it."""
+    is met in the turn nearest to it. The first waypoint is the route's start at rest
+    unless ``start`` gives its full state (x, y, psi, V, omega, T_L, T_R) (7,); the last is
+    the goal at rest (``end="goal"``), a stop (``"stop"``: V = omega = 0, torques free) or
+    the full state ``end`` (7,). With ``use_duration`` the duration is ``duration`` (default
+    the problem's)."""
     lim = problem.limits
     N, S = layout.n_intervals, layout.n_segments
     keep = 1.0 - LIMIT_MARGIN
@@ -83,9 +90,23 @@ def nlp_bounds(
         if k in (0, S) and not free_ends:
             m = ti[int(bp[k]) // DEGREE]
             lbw[m] = ubw[m] = 0.0
-    if use_duration and problem.duration is not None:
-        end = layout.e_index[-1]
-        lbw[end] = ubw[end] = problem.duration
+    if start is not None:
+        z0 = np.asarray(start, dtype=float)
+        lbw[si[0]] = ubw[si[0]] = z0[:5]
+        lbw[ti[0]] = ubw[ti[0]] = z0[5:7]
+    last_pt, last_mesh = int(bp[S]), int(bp[S]) // DEGREE
+    if isinstance(end, str):
+        if end == "stop":
+            lbw[ti[last_mesh]], ubw[ti[last_mesh]] = -tmax, tmax
+        elif end != "goal":
+            raise ValueError(f"unknown end condition {end!r}")
+    else:
+        z1 = np.asarray(end, dtype=float)
+        lbw[si[last_pt]] = ubw[si[last_pt]] = z1[:5]
+        lbw[ti[last_mesh]] = ubw[ti[last_mesh]] = z1[5:7]
+    fixed = duration if duration is not None else problem.duration
+    if use_duration and fixed is not None:
+        lbw[layout.e_index[-1]] = ubw[layout.e_index[-1]] = fixed
 
     W, Pw, alat = (
         _inf(v) * keep for v in (lim.motor_speed, lim.motor_power, lim.lateral_acceleration)

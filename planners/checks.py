@@ -11,7 +11,7 @@ from model.dynamics import FloatArray, state_derivative, wheel_torques_for
 from model.kinematics import window_inconsistency
 from planners.constraints import LIMIT_ROWS, limit_columns
 from planners.problem import PlanProblem
-from planners.references import bounded_projection, hat_loads
+from planners.references import bounded_projection, quadrature_loads
 from planners.sampling import Solution
 
 #: open-loop drift [m] at the waypoints above which the mesh is refined, for routes up to
@@ -29,12 +29,12 @@ TORQUE_EDGE = 0.02
 #: speed and heading over any CONSISTENCY_WINDOW [s] (:func:`inconsistent_segments`)
 CONSISTENCY_TOLERANCE = 1.5e-3
 CONSISTENCY_WINDOW = 0.5
-REFERENCE_OVERSAMPLING = 16  # fine-grid points per output sample for the projection
+REFERENCE_GAUSS_POINTS = 3  # quadrature nodes per piece of the projection's loads
 
 
 def limit_values(problem: PlanProblem, z: FloatArray) -> FloatArray:
     """Rows of :data:`LIMIT_ROWS` at states z (K, 7), shape (K, 9)."""
-    (values,) = limit_columns()(z.T, problem.robot.vector())
+    (values,) = limit_columns(tuple(float(v) for v in problem.robot.vector()))(z.T)
     return np.asarray(values.T, dtype=float)
 
 
@@ -125,11 +125,18 @@ def sample_times(duration: float, period: float) -> FloatArray:
 def torque_samples(problem: PlanProblem, sol: Solution, t: FloatArray) -> FloatArray:
     """Motor torque references (K, 2) on the grid ``t``: eq. (15) on the polynomials,
     projected onto linear interpolation within the torque limit (:mod:`planners.references`).
-    """
-    fine = np.linspace(0.0, sol.duration, REFERENCE_OVERSAMPLING * t.size)
-    tf = np.union1d(fine, np.concatenate([t, sol.t_start]))
-    z, zdot = sampled(problem, sol, tf)
-    loads = hat_loads(t, tf, reference_torques(problem, z, zdot))
+
+    The projection's loads integral T phi_i dt are taken piece by piece between the union of
+    the output samples and the mesh points (where T is smooth), by Gauss-Legendre
+    quadrature of REFERENCE_GAUSS_POINTS nodes (exact to degree 2 x 3 - 1 = 5)."""
+    breaks = np.union1d(t, np.concatenate([sol.t_start, [sol.duration]]))
+    breaks = breaks[(breaks >= t[0]) & (breaks <= t[-1])]
+    x, wx = np.polynomial.legendre.leggauss(REFERENCE_GAUSS_POINTS)
+    a, L = breaks[:-1], np.diff(breaks)
+    tq = (a[:, None] + L[:, None] * (x[None, :] + 1.0) / 2.0).ravel()
+    wq = (L[:, None] * wx[None, :] / 2.0).ravel()
+    z, zdot = sampled(problem, sol, tq)
+    loads = quadrature_loads(t, tq, wq, reference_torques(problem, z, zdot))
     bound = problem.limits.motor_torque
     return np.column_stack([bounded_projection(t, loads[:, c], bound) for c in range(2)])
 

@@ -29,13 +29,13 @@ the points of segment k (see :func:`corridor_offsets`).
 
 from __future__ import annotations
 
-from functools import cache
+from functools import cache, lru_cache
 
 import casadi as ca
 
 from model.dynamics import NP, wheel_speeds
 from model.params import PARAM_ORDER
-from model.vectorised import ColumnFunction
+from model.vectorised import ColumnFunction, bind
 
 NZ = 7  #: collocation state size (x, y, psi, V, omega, T_L, T_R)
 
@@ -68,10 +68,11 @@ def limit_function() -> ca.Function:
     return ca.Function("limits", [z, p], [values], ["z", "p"], ["values"])
 
 
-@cache
-def limit_columns() -> ColumnFunction:
-    """:func:`limit_function` evaluated on many columns at once (:mod:`model.vectorised`)."""
-    return ColumnFunction(limit_function())
+@lru_cache(maxsize=32)
+def limit_columns(p: tuple[float, ...]) -> ColumnFunction:
+    """:func:`limit_function` for the robot of parameter vector ``p`` (folded in), evaluated
+    on many columns at once (:mod:`model.vectorised`): ``(z [7, K]) -> values [9, K]``."""
+    return ColumnFunction(bind(limit_function(), 1, p))
 
 
 def corridor_offsets(z: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:

@@ -49,6 +49,24 @@ class PathGuess:
         cols = [self.x, self.y, self.psi, self.V, self.omega, self.T_L, self.T_R]
         return np.column_stack([np.interp(times, self.t, c) for c in cols])
 
+    def restrict(self, first: int, last: int) -> PathGuess:
+        """The part from waypoint ``first`` to waypoint ``last``, its clock starting at 0."""
+        t0, t1 = float(self.waypoint_times[first]), float(self.waypoint_times[last])
+        keep = (self.t > t0) & (self.t < t1)
+        t = np.concatenate([[t0], self.t[keep], [t1]])
+        z = self.at(t)
+        return PathGuess(
+            t=t - t0,
+            x=z[:, 0],
+            y=z[:, 1],
+            psi=z[:, 2],
+            V=z[:, 3],
+            omega=z[:, 4],
+            T_L=z[:, 5],
+            T_R=z[:, 6],
+            waypoint_times=self.waypoint_times[first : last + 1] - t0,
+        )
+
 
 def _tangents(problem: PlanProblem) -> FloatArray:
     pts = np.array([[w.x, w.y] for w in problem.waypoints])

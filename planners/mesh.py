@@ -68,10 +68,8 @@ def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
     return tuple(out)
 
 
-def mesh_limited_segments(
-    layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray, objective: float
-) -> set[int]:
-    """Segments whose shortest allowed intervals hold the objective back.
+def mesh_gains(layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray) -> FloatArray:
+    """Per segment, the objective gain predicted from halving its shortest allowed intervals.
 
     The moving mesh keeps h_j >= H_MIN phi_j tau_k. Where such a row is active, its
     multiplier lambda_j is the sensitivity of the objective to the row's bound, so
@@ -84,14 +82,13 @@ def mesh_limited_segments(
     tau_ref,k)^2), is the pull of the convex mesh term (:mod:`planners.transcription`) on an
     interval the solution wants shorter than its nominal share: it acts like a soft bound.
 
-    in the objective's units. Typical cause for minimum time: a torque ramp at the rate limit
-    inside a segment (for example where the speed limit is reached), which a coarse interval
-    stretches; for minimum energy, torques that change fastest near the ends. If sum_k G_k
-    exceeds ``MESH_GAIN_TOLERANCE`` x ``objective`` (the duration [s], or the torque-squared
-    integral over T_max^2 [s]), the segments holding at least half of it are returned.
-    ``lam_g`` are CasADi's constraint multipliers (negative for an active lower bound), ``w``
-    the decision vector, ``q`` the parameter vector of the solve (the estimate is that of
-    IPOPT's objective, whose time or energy weight is 1).
+    G has the objective's units (the duration [s], or the torque-squared integral over
+    T_max^2 [s]). Typical cause for minimum time: a torque ramp at the rate limit inside a
+    segment (for example where the speed limit is reached), which a coarse interval
+    stretches; for minimum energy, torques that change fastest near the ends. ``lam_g`` are
+    CasADi's constraint multipliers (negative for an active lower bound), ``w`` the decision
+    vector, ``q`` the parameter vector of the solve (the estimate is that of IPOPT's
+    objective, whose time or energy weight is 1). Shape (S,).
     """
     lam = np.asarray(lam_g, dtype=float)[layout.rows("mesh")[:, 0]]
     tau = layout.tau(w)
@@ -102,8 +99,14 @@ def mesh_limited_segments(
     scale = phi * tau_ref[seg]
     pull = 2.0 * w_mesh / layout.n_intervals * (h - phi * tau[seg]) / scale**2
     gain = (np.maximum(-lam, 0.0) + np.maximum(-pull, 0.0)) * H_MIN_FRACTION * phi * tau[seg] / 2
-    per_seg = np.bincount(seg, weights=gain, minlength=layout.n_segments)
-    return segments_holding_half(per_seg, MESH_GAIN_TOLERANCE * float(objective))
+    return np.bincount(seg, weights=gain, minlength=layout.n_segments).astype(float)
+
+
+def mesh_limited_segments(gains: ArrayLike, objective: float) -> set[int]:
+    """Segments whose shortest allowed intervals hold the objective back: if the predicted
+    gains (:func:`mesh_gains`, (S,)) sum to more than ``MESH_GAIN_TOLERANCE`` x
+    ``objective``, the segments holding at least half of it."""
+    return segments_holding_half(gains, MESH_GAIN_TOLERANCE * float(objective))
 
 
 def segments_holding_half(per_segment: ArrayLike, threshold: float) -> set[int]:

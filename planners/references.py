@@ -48,6 +48,20 @@ def hat_loads(t: FloatArray, tf: FloatArray, f: FloatArray) -> FloatArray:
     return b
 
 
+def quadrature_loads(t: FloatArray, tq: FloatArray, wq: FloatArray, f: FloatArray) -> FloatArray:
+    """b_i = integral f phi_i dt by the quadrature rule (nodes ``tq`` (Q,), weights ``wq``
+    (Q,)) whose pieces each lie inside one interval of the grid ``t`` (K,); f: (Q, C) values
+    at the nodes. Returns (K, C)."""
+    n = t.size
+    i = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, n - 2)
+    lam = np.clip((tq - t[i]) / np.diff(t)[i], 0.0, 1.0)
+    b = np.zeros((n, f.shape[1]))
+    for c in range(f.shape[1]):
+        b[:, c] = np.bincount(i, weights=wq * (1 - lam) * f[:, c], minlength=n)
+        b[:, c] += np.bincount(i + 1, weights=wq * lam * f[:, c], minlength=n)
+    return b
+
+
 def _mass_bands(t: FloatArray) -> FloatArray:
     h = np.diff(t)
     ab = np.zeros((3, t.size))

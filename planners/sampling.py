@@ -41,6 +41,38 @@ class Solution:
         t_start = np.concatenate([[0.0], np.cumsum(h)[:-1]])
         return cls(layout, Z, U, tau, t_start, h)
 
+    @classmethod
+    def from_parts(cls, layout: Layout, Z: FloatArray, h: FloatArray) -> Solution:
+        """From the collocation states Z (P, 7) (torques linear on each interval) and h (N,)."""
+        Z = np.asarray(Z, dtype=float)
+        h = np.asarray(h, dtype=float)
+        TM = Z[::DEGREE, 5:7]
+        U = (TM[1:] - TM[:-1]) / h[:, None]
+        seg = layout.segment_of_interval()
+        tau = np.bincount(seg, weights=h, minlength=layout.n_segments).astype(float)
+        t_start = np.concatenate([[0.0], np.cumsum(h)[:-1]])
+        return cls(layout, Z, U, tau, t_start, h)
+
+    def segments(self, first: int, last: int) -> Solution:
+        """The part over segments ``first`` .. ``last - 1``, its clock starting at 0."""
+        starts = np.concatenate([[0], np.cumsum(self.layout.intervals)])
+        j0, j1 = int(starts[first]), int(starts[last])
+        layout = Layout(self.layout.intervals[first:last], self.layout.families)
+        return Solution.from_parts(layout, self.Z[DEGREE * j0 : DEGREE * j1 + 1], self.h[j0:j1])
+
+    @staticmethod
+    def concatenate(parts: list[Solution]) -> Solution:
+        """Consecutive parts joined into one (each part starts where the previous ends)."""
+        layout = Layout(
+            tuple(n for p in parts for n in p.layout.intervals), parts[0].layout.families
+        )
+        Z = np.vstack([parts[0].Z[:1]] + [p.Z[1:] for p in parts])
+        return Solution.from_parts(layout, Z, np.concatenate([p.h for p in parts]))
+
+    def boundary_state(self, k: int) -> FloatArray:
+        """The full collocation state (7,) at waypoint ``k`` (a segment boundary)."""
+        return np.asarray(self.Z[int(self.layout.boundary_points()[k])], dtype=float).copy()
+
     @property
     def duration(self) -> float:
         return float(np.sum(self.tau))

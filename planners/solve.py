@@ -1,120 +1,356 @@
 """Plan a torque-bounded optimal trajectory through waypoints (the planner's entry point).
 
-Steps: mesh from segment length and turning -> initial guess (:mod:`planners.guess`) ->
-solve the cached transcription (:mod:`planners.transcription`) with IPOPT -> check every limit
-on a dense grid between the mesh points and refine the segments where a limit is exceeded by
-more than ``DENSE_TOLERANCE`` -> sample, compute the torque references by the inverse dynamics
-of :mod:`model` and verify them by an open-loop re-simulation. Infeasible requests are
-diagnosed by re-solving with one constraint family relaxed at a time.
+Steps:
+
+1. **Guess and mesh.** The initial guess (:mod:`planners.guess`) and the intervals per
+   segment (:func:`planners.mesh.mesh_intervals`).
+2. **First plan.** A route whose mesh has at most ``WINDOW_INTERVALS`` intervals (or any
+   fixed-duration request) is one NLP (:mod:`planners.spans`). A longer one is planned in
+   windows one after the other (receding horizon): each window of about ``WINDOW_INTERVALS``
+   intervals starts in the state its predecessor reached and ends at rest at its last
+   waypoint (or at the goal); its first segments are kept, the last ``overlap`` segments
+   (at least ``OVERLAP_SEGMENTS`` and ``OVERLAP_SECONDS`` of the guess, which covers the
+   braking the stop at the window's end asks for) are planned again by the next window.
+   Every window is feasible when its predecessor was (it may do what the predecessor
+   planned: reach its stop and go on from rest), the work grows linearly with the route, and
+   the kept part is the optimum wherever the stop at the window's end is beyond the horizon
+   that decides it.
+3. **Checks and local repairs.** The whole plan is checked: every limit on a dense grid
+   between the mesh points, the kinematic consistency of its samples and its open-loop drift
+   (:mod:`planners.checks`); segments that fail, and (optionally) those whose mesh holds the
+   objective back (:func:`planners.mesh.mesh_gains`), get their intervals doubled and are
+   planned again with one segment either side, from the plan's own state at the repaired
+   span's first waypoint to its state at the last, so the rest of the plan stands. Up to
+   ``MAX_REFINEMENTS`` rounds; an optional repair that does not pay is discarded.
+4. **Result.** Sampling, torque references (eq. 15) and their open-loop re-simulation
+   (:mod:`planners.output`).
+
+Infeasible requests are diagnosed by solving the failing span again with one constraint
+family relaxed at a time.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from model.direct import simulate_fixed_step
-from model.dynamics import FloatArray, wheel_speeds
-from model.srm import envelope_torque
-from planners.bounds import (
-    Bounds,
-    guess_energy,
-    initial_decision,
-    nlp_bounds,
-    nlp_parameters,
-)
+from model.dynamics import FloatArray
 from planners.checks import (
     DENSE_TOLERANCE,
     dense_check,
     drift_contributions,
     drift_tolerance,
     inconsistent_segments,
-    limit_ratios,
-    limit_values,
-    open_loop_drift,
-    sample_times,
-    sampled,
-    torque_samples,
 )
-from planners.collocation import DEGREE
-from planners.constraints import NZ
 from planners.guess import PathGuess, initial_guess
 from planners.mesh import (
     MAX_INTERVALS,
-    active_families,
     bucket,
     mesh_intervals,
     mesh_limited_segments,
     segments_holding_half,
 )
+from planners.output import PlanSamples, build_result, energy_value, sample_plan
 from planners.problem import PlanProblem
-from planners.result import (
-    Diagnosis,
-    PlanResult,
-    PlanStatus,
-    SolverInfo,
-    TorqueReferences,
-    Trajectory,
-    Verification,
-)
+from planners.result import Diagnosis, PlanResult, PlanStatus, SolverInfo
 from planners.sampling import Solution
-from planners.transcription import DEFAULT_CACHE, Layout, Transcription, TranscriptionCache
+from planners.spans import (
+    Counters,
+    Span,
+    SpanOutcome,
+    guess_from_solution,
+    solve_span,
+    subproblem,
+)
+from planners.transcription import DEFAULT_CACHE, TranscriptionCache
 
 MAX_REFINEMENTS = 3
 DEFAULT_TIME_LIMIT = 60.0
-
-
-_STATUS = {
-    "Solve_Succeeded": PlanStatus.optimal,
-    "Solved_To_Acceptable_Level": PlanStatus.acceptable,
-    "Infeasible_Problem_Detected": PlanStatus.infeasible,
-    "Maximum_Iterations_Exceeded": PlanStatus.iteration_limit,
-    "Maximum_WallTime_Exceeded": PlanStatus.time_limit,
-    "Maximum_CpuTime_Exceeded": PlanStatus.time_limit,
-}
+#: a route whose mesh has more intervals is planned in windows of about this many
+WINDOW_INTERVALS = 160
+#: a window's kept part ends at least this many segments, and this much of the guess's
+#: time [s], before the window's end
+OVERLAP_SEGMENTS = 2
+OVERLAP_SECONDS = 2.0
+#: a window has at least this many segments (unless the route is shorter)
+MIN_WINDOW_SEGMENTS = 3
 
 
 @dataclass
-class _Run:
+class _Context:
+    problem: PlanProblem
+    guess: PathGuess
+    cache: TranscriptionCache
+    deadline: float
+    w_time: float
+    w_energy: float
+    counters: Counters = field(default_factory=Counters)
+    last_status: str = ""
+
+    @property
+    def fixed(self) -> bool:
+        return self.problem.duration is not None
+
+    def merit(self, sol: Solution) -> float:
+        """The objective proper: the duration, or the torque-squared integral."""
+        return energy_value(self.problem, sol) if self.fixed else sol.duration
+
+    def solve(self, span: Span, guess: PathGuess, **kw: Any) -> SpanOutcome:
+        ref = self.guess.restrict(span.first, span.last)
+        kw.setdefault("w_time", self.w_time)
+        kw.setdefault("w_energy", self.w_energy)
+        out = solve_span(
+            self.problem,
+            guess,
+            span,
+            deadline=self.deadline,
+            cache=self.cache,
+            counters=self.counters,
+            tau_ref=np.diff(ref.waypoint_times),
+            **kw,
+        )
+        self.last_status = out.run.return_status
+        return out
+
+
+@dataclass
+class _Assembly:
+    """The plan so far: the whole route's solution, the worst status of the solves it is
+    made of, the mesh gain predicted per segment and the segments whose refinement for it
+    failed or did not pay (not tried again)."""
+
+    sol: Solution
     status: PlanStatus
-    return_status: str
-    w: FloatArray
-    f: float
-    iterations: int
-    seconds: float
-    lam_g: FloatArray | None = None
+    gains: FloatArray
+    gain_tried: set[int] = field(default_factory=set)
+    refinements: int = 0
+    cut_short: bool = False
 
 
-def _solve_once(
-    tr: Transcription, w0: FloatArray, b: Bounds, q: FloatArray, deadline: float
-) -> _Run:
-    tr.deadline[0] = deadline
-    t0 = time.perf_counter()
-    res = tr.solver(x0=w0, p=q, lbx=b.lbw, ubx=b.ubw, lbg=b.lbg, ubg=b.ubg)
-    seconds = time.perf_counter() - t0
-    tr.solves += 1
-    stats = tr.solver.stats()
-    rs = str(stats.get("return_status", "unknown"))
-    status = _STATUS.get(rs, PlanStatus.solver_failure)
-    if rs == "User_Requested_Stop" and time.perf_counter() > deadline:
-        status = PlanStatus.time_limit
-    w = np.asarray(res["x"], dtype=float).ravel()
-    if status.ok and not np.all(np.isfinite(w)):
-        status = PlanStatus.solver_failure
-    lam_g = np.asarray(res["lam_g"], dtype=float).ravel()
-    return _Run(status, rs, w, float(res["f"]), int(stats.get("iter_count", 0)), seconds, lam_g)
+def _worse(a: PlanStatus, b: PlanStatus) -> PlanStatus:
+    return PlanStatus.acceptable if PlanStatus.acceptable in (a, b) else a
 
 
-def _guess_from_solution(sol: Solution) -> PathGuess:
-    t = sol.dense_times(4)
-    z, _ = sol.evaluate(t)
-    c = [z[:, i] for i in range(NZ)]
-    return PathGuess(t, c[0], c[1], c[2], c[3], c[4], c[5], c[6], sol.waypoint_times)
+def _window_end(mesh: tuple[int, ...], first: int) -> int:
+    """Last waypoint of the window starting at waypoint ``first``."""
+    S = len(mesh)
+    total = 0
+    last = first
+    while last < S and (total < WINDOW_INTERVALS or last - first < MIN_WINDOW_SEGMENTS):
+        total += mesh[last]
+        last += 1
+    # do not leave a short remainder for a last window of its own
+    if last < S and sum(mesh[last:]) < WINDOW_INTERVALS // 2:
+        last = S
+    return last
+
+
+def _kept_end(ctx: _Context, first: int, last: int) -> int:
+    """Last waypoint of the part of window ``first .. last`` that is kept."""
+    wt = ctx.guess.waypoint_times
+    kept = last - OVERLAP_SEGMENTS
+    while kept > first + 1 and wt[last] - wt[kept] < OVERLAP_SECONDS:
+        kept -= 1
+    return max(kept, first + 1)
+
+
+def _first_plan(ctx: _Context, mesh: tuple[int, ...]) -> _Assembly | SpanOutcome:
+    """The whole route in one span, or in windows (module docstring); a failed span's
+    outcome when one fails."""
+    S = len(mesh)
+    if ctx.fixed or sum(mesh) <= WINDOW_INTERVALS:
+        out = ctx.solve(Span(0, S, mesh), ctx.guess)
+        if not out.ok:
+            return out
+        assert out.sol is not None
+        return _Assembly(out.sol, out.run.status, out.gains)
+    parts: list[Solution] = []
+    gains: list[FloatArray] = []
+    status = PlanStatus.optimal
+    first, start = 0, None
+    while True:
+        last = _window_end(mesh, first)
+        final = last == S
+        span = Span(first, last, mesh[first:last], start=start, end="goal" if final else "stop")
+        out = ctx.solve(span, ctx.guess.restrict(first, last))
+        if not out.ok:
+            return out
+        assert out.sol is not None
+        kept = last if final else _kept_end(ctx, first, last)
+        parts.append(out.sol.segments(0, kept - first))
+        gains.append(out.gains[: kept - first])
+        status = _worse(status, out.run.status)
+        if final:
+            break
+        start = out.sol.boundary_state(kept - first)
+        first = kept
+    return _Assembly(Solution.concatenate(parts), status, np.concatenate(gains))
+
+
+def _drifting_segments(problem: PlanProblem, sol: Solution, samples: PlanSamples) -> set[int]:
+    """Segments to refine when the open-loop re-simulation of the plan's torque references
+    misses a waypoint by more than :func:`planners.checks.drift_tolerance`: the largest
+    contributors to the drift (the local errors of :func:`planners.checks.
+    drift_contributions`) that together hold at least half of it."""
+    if float(np.max(samples.resim_errors)) <= drift_tolerance(problem):
+        return set()
+    d = drift_contributions(problem, sol)
+    per_seg = np.bincount(
+        sol.layout.segment_of_interval(), weights=d, minlength=sol.layout.n_segments
+    )
+    return segments_holding_half(per_seg, 0.0)
+
+
+def _checks(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], set[int], PlanSamples]:
+    """Dense limit ratios, the segments failing a required check, and the samples."""
+    dense, bad = dense_check(problem, sol)
+    bad |= inconsistent_segments(problem, sol)
+    samples = sample_plan(problem, sol)
+    bad |= _drifting_segments(problem, sol, samples)
+    return dense, bad, samples
+
+
+def _clusters(segments: set[int], n_segments: int) -> list[tuple[int, int]]:
+    """Spans (first, last waypoint) covering each segment with one neighbour either side,
+    overlapping ones merged."""
+    out: list[tuple[int, int]] = []
+    for k in sorted(segments):
+        a, b = max(0, k - 1), min(n_segments, k + 2)
+        if out and a <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], b))
+        else:
+            out.append((a, b))
+    return out
+
+
+def _repair(ctx: _Context, asm: _Assembly, targets: set[int], optional: bool) -> None:
+    """Plan the spans around ``targets`` again with their intervals doubled (in place). A
+    fixed-duration plan is planned again whole: its objective trades time between all the
+    segments, which a span of fixed duration could not."""
+    S = asm.sol.layout.n_segments
+    spans = [(0, S)] if ctx.fixed else _clusters(targets, S)
+    for first, last in spans:
+        if time.perf_counter() > ctx.deadline:
+            asm.cut_short = True
+            return
+        sol = asm.sol
+        old = sol.layout.intervals[first:last]
+        intervals = tuple(
+            bucket(min(2 * n, MAX_INTERVALS)) if first + i in targets else n
+            for i, n in enumerate(old)
+        )
+        tried = {k for k in targets if first <= k < last}
+        if intervals == old:
+            asm.gain_tried |= tried
+            continue
+        part = sol.segments(first, last)
+        span = Span(
+            first,
+            last,
+            intervals,
+            start=None if first == 0 else sol.boundary_state(first),
+            end="goal" if last == S else sol.boundary_state(last),
+            duration=part.duration if ctx.fixed and (first, last) != (0, S) else None,
+        )
+        out = ctx.solve(span, guess_from_solution(part))
+        if not out.ok:
+            asm.gain_tried |= tried
+            continue
+        assert out.sol is not None
+        if optional and (out.bad or ctx.merit(out.sol) >= ctx.merit(part)):
+            # an optional refinement that does not pay is not tried again
+            asm.gain_tried |= tried
+            continue
+        pieces = [sol.segments(0, first)] if first > 0 else []
+        pieces.append(out.sol)
+        if last < S:
+            pieces.append(sol.segments(last, S))
+        asm.sol = Solution.concatenate(pieces)
+        asm.gains = np.concatenate([asm.gains[:first], out.gains, asm.gains[last:]])
+        asm.status = _worse(asm.status, out.run.status)
+
+
+def _refine(
+    ctx: _Context, asm: _Assembly, refine_gain: bool
+) -> tuple[dict[str, float], PlanSamples]:
+    """Checks and local repairs (module docstring, step 3); the final dense ratios and
+    samples."""
+    problem = ctx.problem
+    for _ in range(MAX_REFINEMENTS):
+        dense, bad, samples = _checks(problem, asm.sol)
+        optional = False
+        if not bad and refine_gain:
+            gains = asm.gains.copy()
+            gains[sorted(asm.gain_tried)] = 0.0
+            bad = mesh_limited_segments(gains, ctx.merit(asm.sol))
+            optional = True
+        if not bad:
+            return dense, samples
+        if time.perf_counter() > ctx.deadline:
+            asm.cut_short = True
+            return dense, samples
+        asm.refinements += 1
+        _repair(ctx, asm, bad, optional)
+        if asm.cut_short:
+            break
+    dense, _, samples = _checks(problem, asm.sol)
+    return dense, samples
+
+
+def _diagnose(ctx: _Context, failed: SpanOutcome) -> Diagnosis:
+    """Re-solve the failed span with one constraint family relaxed at a time; report what
+    restores feasibility."""
+    problem = ctx.problem
+    span = failed.span
+    guess = ctx.guess.restrict(span.first, span.last)
+    culprits: list[str] = []
+    sugg: dict[str, str] = {}
+
+    def relaxed(**kw: Any) -> SpanOutcome:
+        return ctx.solve(kw.pop("span", span), guess, check=False, **kw)
+
+    whole = span.first == 0 and span.last == len(problem.waypoints) - 1
+    if problem.duration is not None and whole:
+        out = relaxed(w_time=1.0, w_energy=0.0)
+        if out.ok and out.sol is not None:
+            tmin = out.sol.duration
+            if tmin > problem.duration:
+                culprits.append("duration")
+                sugg["duration"] = (
+                    f"the minimum time with these limits is {tmin:.4g} s; "
+                    f"the requested duration {problem.duration:.4g} s is too short"
+                )
+    if problem.corridor is not None:
+        out = relaxed(use_corridor=False)
+        if out.ok:
+            culprits.append("corridor")
+            sugg["corridor"] = (
+                f"feasible without the corridor of {problem.corridor:.4g} m; that plan "
+                "needs a wider corridor or a longer duration"
+            )
+    for scale in (2.0, 4.0):
+        out = relaxed(torque_scale=scale)
+        if out.ok:
+            culprits.append("limits.motor_torque")
+            sugg["limits.motor_torque"] = (
+                f"feasible with motor_torque x{scale:g} "
+                f"= {problem.limits.motor_torque * scale:.4g} N m"
+            )
+            break
+    where = "" if whole else f" (between waypoints {span.first} and {span.last})"
+    if culprits:
+        msg = (
+            "infeasible: relaxing " + " or ".join(culprits) + " makes the request feasible" + where
+        )
+    else:
+        msg = (
+            "infeasible: no single relaxation of duration, corridor or torque restored "
+            "feasibility" + where
+        )
+    return Diagnosis(message=msg, culprits=culprits, suggestions=sugg)
 
 
 def _guess_from_result(prev: PlanResult) -> PathGuess | None:
@@ -134,297 +370,36 @@ def _guess_from_result(prev: PlanResult) -> PathGuess | None:
     )
 
 
-@dataclass
-class _Outcome:
-    run: _Run
-    sol: Solution | None
-    layout: Layout
-    cached: bool
-    build_seconds: float
-    refinements: int
-    dense: dict[str, float]
-    solves: int
-    solve_seconds: float
-    iterations: int
-
-
-def _drifting_segments(problem: PlanProblem, sol: Solution) -> set[int]:
-    """Segments to refine when the plan's open-loop drift (:func:`planners.checks.
-    open_loop_drift`) exceeds :func:`planners.checks.drift_tolerance`: the largest
-    contributors to it (see :func:`planners.checks.drift_contributions`) that together hold
-    at least half of the estimate."""
-    if open_loop_drift(problem, sol) <= drift_tolerance(problem):
-        return set()
-    d = drift_contributions(problem, sol)
-    per_seg = np.bincount(
-        sol.layout.segment_of_interval(), weights=d, minlength=sol.layout.n_segments
+def _solver_info(ctx: _Context, refinements: int) -> SolverInfo:
+    c = ctx.counters
+    return SolverInfo(
+        name="ipopt",
+        return_status=ctx.last_status or "not_run",
+        iterations=c.iterations,
+        build_seconds=c.build_seconds,
+        solve_seconds=c.solve_seconds,
+        cached=c.cached,
+        solves=c.solves,
+        refinements=refinements,
     )
-    return segments_holding_half(per_seg, 0.0)
 
 
-def _optimise(
+def solve_on_mesh(
     problem: PlanProblem,
     guess: PathGuess,
     intervals: tuple[int, ...],
     *,
-    w_time: float,
-    w_energy: float,
-    use_duration: bool,
     deadline: float,
     cache: TranscriptionCache,
-    use_corridor: bool = True,
-    torque_scale: float = 1.0,
-    refine: bool = True,
-    refine_gain: bool = True,
-) -> _Outcome:
-    """Solve on ``intervals``, check, and refine up to MAX_REFINEMENTS times.
-
-    A refinement doubles the intervals of the segments that fail the dense limit check, the
-    drift estimate or the kinematic consistency check (required), or, with ``refine_gain``,
-    of those whose mesh holds the objective (duration or torque-squared integral) back by
-    more than MESH_GAIN_TOLERANCE of it (optional: a worse result gives way to the checked
-    plan before it).
-    ``refine=False`` solves once.
-    """
-    psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
-    build_s = 0.0
-    cached_all = True
-    solves, solve_s, iters = 0, 0.0, 0
-    refinements = 0
-    families = active_families(problem, use_corridor=use_corridor)
-    # the mesh term's scale stays the first guess's, so that a repeat starting on the refined
-    # mesh solves the same NLP as this call's last solve
-    tau_ref = np.diff(guess.waypoint_times)
-    energy_ref = guess_energy(problem, guess)
-    best: _Outcome | None = None  # the last plan that passed every check (see below)
-
-    def merit(sol: Solution) -> float:
-        """The objective proper of this call's solves: duration, or torque-squared integral."""
-        return sol.duration if w_time > 0.0 else _energy_value(problem, sol)
-
-    def kept(plan_: _Outcome) -> _Outcome:
-        """``plan_`` with the counters of every solve of this call."""
-        return dataclasses.replace(
-            plan_,
-            refinements=refinements,
-            solves=solves,
-            solve_seconds=solve_s,
-            iterations=iters,
-            build_seconds=build_s,
-            cached=cached_all,
-        )
-
-    while True:
-        layout = Layout(intervals, families)
-        tr, cached = cache.get(layout)
-        if not cached:
-            build_s += tr.build_seconds
-            cached_all = False
-        q = nlp_parameters(problem, layout, w_time, w_energy, tau_ref, energy_ref)
-        b = nlp_bounds(
-            problem,
-            layout,
-            psi_wp,
-            use_duration=use_duration,
-            use_corridor=use_corridor,
-            torque_scale=torque_scale,
-        )
-        w0 = np.clip(initial_decision(layout, guess), b.lbw, b.ubw)
-        run = _solve_once(tr, w0, b, q, deadline)
-        solves += 1
-        solve_s += run.seconds
-        iters += run.iterations
-        sol = Solution.from_w(layout, run.w) if run.status.ok else None
-        dense: dict[str, float] = {}
-        bad: set[int] = set()
-        if sol is not None:
-            dense, bad = dense_check(problem, sol)
-            bad |= _drifting_segments(problem, sol)
-            bad |= inconsistent_segments(problem, sol)
-        out = _Outcome(
-            run, sol, layout, cached_all, build_s, refinements, dense, solves, solve_s, iters
-        )
-
-        if best is not None and best.sol is not None:
-            # ``best`` is the last plan that passed every check, refined for optimality alone:
-            # keep it if this one is worse, or still fails a check with no refinement left.
-            # The objective proper is compared (the duration, or the torque-squared integral),
-            # not IPOPT's: the mesh term differs from mesh to mesh.
-            worse = sol is None or merit(sol) > merit(best.sol)
-            if worse or (bad and (not refine or refinements >= MAX_REFINEMENTS)):
-                return kept(best)
-        if sol is None or not refine or refinements >= MAX_REFINEMENTS:
-            return out
-        if not bad and refine_gain and run.lam_g is not None:
-            bad = mesh_limited_segments(layout, run.lam_g, run.w, q, merit(sol))
-            best = out if bad else None
-        if not bad:
-            return out
-        new = tuple(
-            bucket(min(2 * n, MAX_INTERVALS)) if k in bad else n for k, n in enumerate(intervals)
-        )
-        if new == intervals:
-            # nothing left to refine: a plan failing a check gives way to the checked one
-            return kept(best) if best is not None and best is not out else out
-        intervals = new
-        guess = _guess_from_solution(sol)
-        refinements += 1
-
-
-def _objective_value(problem: PlanProblem, sol: Solution) -> float:
-    """The objective proper, without the NLP's torque-rate regularisation and mesh term.
-
-    Minimum time: the duration [s]. With a fixed duration (objective ``energy``, or ``time``
-    with a ``duration``, both minimise the copper-loss proxy): int (T_L^2 + T_R^2) dt /
-    T_max^2 [s], exact for the torques linear on each interval,
-    sum_j h_j (a_j^2 + a_j b_j + b_j^2) / 3 with a_j, b_j the torques at its mesh points.
-    """
-    if problem.duration is None:
-        return sol.duration
-    return _energy_value(problem, sol)
-
-
-def _energy_value(problem: PlanProblem, sol: Solution) -> float:
-    """int (T_L^2 + T_R^2) dt / T_max^2 [s] of ``sol``, exact for its linear torques."""
-    T = sol.Z[::DEGREE, 5:7]
-    a, b = T[:-1], T[1:]
-    integral = float(np.sum(sol.h[:, None] * (a * a + a * b + b * b)) / 3.0)
-    return integral / problem.limits.motor_torque**2
-
-
-def _build_result(problem: PlanProblem, out: _Outcome, message: str) -> PlanResult:
-    sol = out.sol
-    assert sol is not None
-    robot = problem.robot
-    t = sample_times(sol.duration, problem.sample_period)
-    z, zdot = sampled(problem, sol, t)
-    T = torque_samples(problem, sol, t)
-    wl, wr = wheel_speeds(z.T, robot.vector())
-    wl, wr = np.asarray(wl, dtype=float), np.asarray(wr, dtype=float)
-    traj = Trajectory(
-        t=t,
-        x=z[:, 0],
-        y=z[:, 1],
-        heading=z[:, 2],
-        v=z[:, 3],
-        omega=z[:, 4],
-        acceleration=zdot[:, 3],
-        angular_acceleration=zdot[:, 4],
-        wheel_speed_left=wl,
-        wheel_speed_right=wr,
-        motor_speed_left=robot.gear_ratio * wl,
-        motor_speed_right=robot.gear_ratio * wr,
+) -> SpanOutcome:
+    """One NLP solve of the whole route on ``intervals``, without refinement (for
+    references on a given mesh, e.g. a finer one). Minimum time, or minimum energy over a
+    fixed duration, as ``plan`` does."""
+    fixed = problem.duration is not None
+    ctx = _Context(
+        problem.resolved(), guess, cache, deadline, *((0.0, 1.0) if fixed else (1.0, 0.0))
     )
-    vals = limit_values(problem, z)
-    vals[:, 0:2] = T
-    ratios = limit_ratios(problem, vals)
-    if problem.limits.motor_envelope:
-        wm = np.column_stack([traj.motor_speed_left, traj.motor_speed_right])
-        cap = envelope_torque(problem.motor, wm, np.sign(T))
-        ratios["motor_envelope"] = float(np.max(np.abs(T) / np.maximum(cap, 1e-12)))
-    wpt_times = sol.waypoint_times
-    # open-loop re-simulation of the returned torque samples (linear interpolation)
-    x0 = z[0, :5]
-    sim = simulate_fixed_step(robot, x0, t, T, t_out=wpt_times)
-    pts = np.array([[w.x, w.y] for w in problem.waypoints])
-    err = np.linalg.norm(sim.states[:, 0:2] - pts, axis=1)
-    zw, _ = sol.evaluate(wpt_times)
-    head_err = [
-        abs(zw[k, 2] - w.heading) % (2 * math.pi)
-        for k, w in enumerate(problem.waypoints)
-        if w.heading is not None
-    ]
-    head_err = [min(e, 2 * math.pi - e) for e in head_err]
-    stop_v = [max(abs(zw[k, 3]), abs(zw[k, 4])) for k, w in enumerate(problem.waypoints) if w.stop]
-    ver = Verification(
-        limit_ratios=ratios,
-        dense_limit_ratios=out.dense,
-        resim_final_error=float(err[-1]),
-        resim_max_waypoint_error=float(err.max()),
-        max_heading_error=float(max(head_err, default=0.0)),
-        max_stop_speed=float(max(stop_v, default=0.0)),
-    )
-    return PlanResult(
-        status=out.run.status,
-        message=message,
-        solver=_solver_info(out),
-        mesh=list(out.layout.intervals),
-        duration=sol.duration,
-        waypoint_times=wpt_times,
-        objective_value=_objective_value(problem, sol),
-        trajectory=traj,
-        torques=TorqueReferences(t=t, left=T[:, 0], right=T[:, 1]),
-        verification=ver,
-    )
-
-
-def _solver_info(out: _Outcome) -> SolverInfo:
-    return SolverInfo(
-        name="ipopt",
-        return_status=out.run.return_status,
-        iterations=out.iterations,
-        build_seconds=out.build_seconds,
-        solve_seconds=out.solve_seconds,
-        cached=out.cached,
-        solves=out.solves,
-        refinements=out.refinements,
-    )
-
-
-def _diagnose(
-    problem: PlanProblem,
-    guess: PathGuess,
-    intervals: tuple[int, ...],
-    deadline: float,
-    cache: TranscriptionCache,
-    w_time: float,
-    w_energy: float,
-) -> Diagnosis:
-    """Re-solve with one constraint family relaxed at a time; report what restores feasibility."""
-    culprits: list[str] = []
-    sugg: dict[str, str] = {}
-
-    def relaxed(**kw: Any) -> _Outcome:
-        args: dict[str, Any] = {"w_time": w_time, "w_energy": w_energy, "use_duration": True}
-        args.update(kw)
-        return _optimise(
-            problem, guess, intervals, deadline=deadline, cache=cache, refine=False, **args
-        )
-
-    if problem.duration is not None:
-        out = relaxed(w_time=1.0, w_energy=0.0, use_duration=False)
-        if out.run.status.ok and out.sol is not None:
-            tmin = out.sol.duration
-            if tmin > problem.duration:
-                culprits.append("duration")
-                sugg["duration"] = (
-                    f"the minimum time with these limits is {tmin:.4g} s; "
-                    f"the requested duration {problem.duration:.4g} s is too short"
-                )
-    if problem.corridor is not None:
-        out = relaxed(use_corridor=False)
-        if out.run.status.ok and out.sol is not None:
-            culprits.append("corridor")
-            sugg["corridor"] = (
-                f"feasible without the corridor of {problem.corridor:.4g} m; that plan "
-                "needs a wider corridor or a longer duration"
-            )
-    for scale in (2.0, 4.0):
-        out = relaxed(torque_scale=scale)
-        if out.run.status.ok:
-            culprits.append("limits.motor_torque")
-            sugg["limits.motor_torque"] = (
-                f"feasible with motor_torque x{scale:g} "
-                f"= {problem.limits.motor_torque * scale:.4g} N m"
-            )
-            break
-    if culprits:
-        msg = "infeasible: relaxing " + " or ".join(culprits) + " makes the request feasible"
-    else:
-        msg = (
-            "infeasible: no single relaxation of duration, corridor or torque restored feasibility"
-        )
-    return Diagnosis(message=msg, culprits=culprits, suggestions=sugg)
+    return ctx.solve(Span(0, len(intervals), intervals), guess)
 
 
 def plan(
@@ -450,44 +425,50 @@ def plan(
     guess = (_guess_from_result(warm_start) if warm_start is not None else None) or initial_guess(
         problem
     )
-    initial = mesh_intervals(problem)
     hint_key = problem.model_dump_json()
     hint = cache.mesh_hint(hint_key)
-    intervals = hint or initial
+    mesh = hint or mesh_intervals(problem)
     fixed = problem.duration is not None
-    w_time, w_energy = (0.0, 1.0) if fixed else (1.0, 0.0)
-    out = _optimise(
-        problem,
-        guess,
-        intervals,
-        w_time=w_time,
-        w_energy=w_energy,
-        use_duration=fixed,
-        deadline=deadline,
-        cache=cache,
-        # a remembered mesh is where the same request's refinement ended: do not try again
-        # the optional refinements for optimality that it already settled
-        refine_gain=hint is None,
-    )
-    if out.run.status.ok and out.sol is not None:
-        cache.remember_mesh(hint_key, out.layout.intervals)
-        msg = "optimal" if out.run.status is PlanStatus.optimal else "solved to acceptable level"
-        over = {k: v for k, v in out.dense.items() if v > 1 + DENSE_TOLERANCE}
-        if over:
-            worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))
-            msg = f"between mesh points after refinement the plan still exceeds: {worst}"
-            out.run.status = PlanStatus.acceptable
-        return _build_result(problem, out, msg)
+    ctx = _Context(problem, guess, cache, deadline, *((0.0, 1.0) if fixed else (1.0, 0.0)))
+    first = _first_plan(ctx, mesh)
+    if isinstance(first, SpanOutcome):
+        return _failure(ctx, first, mesh, diagnose)
+    asm = first
+    # a remembered mesh is where the same request's refinement ended: do not try again the
+    # optional refinements for optimality that it already settled
+    dense, samples = _refine(ctx, asm, refine_gain=hint is None)
+    cache.remember_mesh(hint_key, asm.sol.layout.intervals)
+    status = asm.status
+    msg = "optimal" if status is PlanStatus.optimal else "solved to acceptable level"
+    over = {k: v for k, v in dense.items() if v > 1 + DENSE_TOLERANCE}
+    if over:
+        worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))
+        msg = f"between mesh points after refinement the plan still exceeds: {worst}"
+        status = PlanStatus.acceptable
+    if asm.cut_short:
+        msg = f"the time limit of {time_limit:.4g} s cut the refinement short; " + msg
+        status = PlanStatus.acceptable
+    info = _solver_info(ctx, asm.refinements)
+    return build_result(problem, asm.sol, status, msg, info, dense, samples)
+
+
+def _failure(
+    ctx: _Context, failed: SpanOutcome, mesh: tuple[int, ...], diagnose: bool
+) -> PlanResult:
+    """The result of a plan whose first solve of some span did not converge."""
+    status = failed.run.status
     diagnosis = None
-    if out.run.status in (PlanStatus.infeasible, PlanStatus.solver_failure) and diagnose:
-        diagnosis = _diagnose(problem, guess, intervals, deadline, cache, w_time, w_energy)
-        status: PlanStatus = PlanStatus.infeasible if diagnosis.culprits else out.run.status
-    else:
-        status = out.run.status
+    if status in (PlanStatus.infeasible, PlanStatus.solver_failure) and diagnose:
+        diagnosis = _diagnose(ctx, failed)
+        status = PlanStatus.infeasible if diagnosis.culprits else status
+    ctx.last_status = failed.run.return_status
     return PlanResult(
         status=status,
-        message=diagnosis.message if diagnosis else f"solver stopped: {out.run.return_status}",
-        solver=_solver_info(out),
-        mesh=list(out.layout.intervals),
+        message=diagnosis.message if diagnosis else f"solver stopped: {failed.run.return_status}",
+        solver=_solver_info(ctx, 0),
+        mesh=list(mesh),
         diagnosis=diagnosis,
     )
+
+
+__all__ = ["DEFAULT_TIME_LIMIT", "MAX_REFINEMENTS", "plan", "solve_on_mesh", "subproblem"]

@@ -13,7 +13,8 @@ from pydantic import ValidationError
 
 from planners import Objective, PlanProblem, PlanResult, PlanStatus, plan
 from planners.bounds import LIMIT_MARGIN
-from planners.solve import _guess_from_result, _objective_value, _optimise
+from planners.output import objective_value
+from planners.solve import _guess_from_result, solve_on_mesh
 from planners.transcription import TranscriptionCache
 from tests.planners.helpers import (
     scenario_request,
@@ -194,21 +195,17 @@ def test_energy_plan_is_converged_in_its_mesh() -> None:
     problem = PlanProblem.from_request(body).resolved()
     guess = _guess_from_result(res)
     assert guess is not None
-    fine = _optimise(
+    fine = solve_on_mesh(
         problem,
         guess,
         tuple(4 * n for n in res.mesh),
-        w_time=0.0,
-        w_energy=1.0,
-        use_duration=True,
         deadline=time.perf_counter() + 120.0,
         cache=cache,
-        refine=False,
     )
     # the reference only needs to be converged: IPOPT sometimes stops it at its acceptable
     # level one iteration before its tolerance (same objective to 1e-8)
     assert fine.run.status.ok and fine.sol is not None
-    reference = _objective_value(problem, fine.sol)
+    reference = objective_value(problem, fine.sol)
     # observed +0.35 % (0.43304 vs 0.43155 on [48, 16] and [192, 64] intervals)
     assert res.objective_value == pytest.approx(reference, rel=5e-3)
     assert res.objective_value >= reference * (1 - 1e-4)

@@ -165,13 +165,22 @@ def test_scenario_samples_follow_their_own_kinematics(name: str) -> None:
 def test_scenario_repeat_is_served_from_the_cache(name: str) -> None:
     first = _solved(name)
     builds = _cache(name).builds
-    assert builds == 1 + first.solver.refinements
+    assert builds <= first.solver.solves
+    # the repeat solves the whole route as one NLP on the mesh the first call ended on; a
+    # first call that refined locally never built that NLP, so the first repeat may build
+    # it (once), and every later repeat only solves
+    again = plan(_problem(name), cache=_cache(name))
+    assert _cache(name).builds <= builds + 1
+    builds = _cache(name).builds
     again = plan(_problem(name), cache=_cache(name))
     assert again.status is PlanStatus.optimal
     assert again.solver.cached is True
     assert _cache(name).builds == builds
     assert again.mesh == first.mesh
     assert first.duration is not None and again.duration is not None
-    # the first call's last solve was warm-started from its coarser mesh, the repeat starts
-    # cold on the remembered mesh: the same optimum to IPOPT's tolerance, not bit for bit
-    assert again.duration == pytest.approx(first.duration, rel=1e-4)
+    # the first call repaired segments locally (the rest of the plan held), the repeat
+    # solves the whole route on the remembered mesh at once: the same plan up to what the
+    # local repairs leave on the table (observed up to 0.14 %, staircase-tight), and the
+    # repeat is never worse
+    assert again.duration == pytest.approx(first.duration, rel=2e-3)
+    assert again.duration <= first.duration * (1 + 1e-4)

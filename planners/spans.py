@@ -1,0 +1,202 @@
+"""One NLP solve over a span of consecutive segments, with its boundary conditions and checks.
+
+The planner (:mod:`planners.solve`) builds a plan from spans: the whole route at once, or
+windows of a long route one after the other, and local repairs of a few segments. A span
+covers waypoints ``first .. last`` of the route. It starts at the route's start at rest or
+in a given state (x, y, psi, V, omega, T_L, T_R) at its first waypoint, and ends at the goal
+at rest, at a stop (V = omega = 0, torques free) or in a given state at its last waypoint;
+its duration is free (minimum time) or given (a fixed-duration request, or a repair of a part
+of one). Every span is the same cached NLP of :mod:`planners.transcription`, so a span costs
+what its intervals cost, whatever the route around it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from model.dynamics import FloatArray
+from planners.bounds import guess_energy, initial_decision, nlp_bounds, nlp_parameters
+from planners.checks import dense_check, inconsistent_segments
+from planners.constraints import NZ
+from planners.guess import PathGuess
+from planners.mesh import active_families, mesh_gains
+from planners.problem import PlanProblem
+from planners.result import PlanStatus
+from planners.sampling import Solution
+from planners.transcription import Layout, Transcription, TranscriptionCache
+
+_STATUS = {
+    "Solve_Succeeded": PlanStatus.optimal,
+    "Solved_To_Acceptable_Level": PlanStatus.acceptable,
+    "Infeasible_Problem_Detected": PlanStatus.infeasible,
+    "Maximum_Iterations_Exceeded": PlanStatus.iteration_limit,
+    "Maximum_WallTime_Exceeded": PlanStatus.time_limit,
+    "Maximum_CpuTime_Exceeded": PlanStatus.time_limit,
+}
+
+#: an end condition: "goal" (at rest), "stop" (V = omega = 0, torques free) or a state (7,)
+End = FloatArray | str
+
+
+@dataclass
+class Run:
+    """One IPOPT call: status, IPOPT's own status, the decision vector, its objective,
+    iterations and wall time [s], and the constraint multipliers."""
+
+    status: PlanStatus
+    return_status: str
+    w: FloatArray
+    f: float
+    iterations: int
+    seconds: float
+    lam_g: FloatArray | None = None
+
+
+@dataclass
+class Counters:
+    """What the solves of one plan cost: solves, IPOPT iterations and seconds, build
+    seconds, and whether every structure came from the cache."""
+
+    solves: int = 0
+    iterations: int = 0
+    solve_seconds: float = 0.0
+    build_seconds: float = 0.0
+    cached: bool = True
+
+    def add(self, run: Run, build_seconds: float, cached: bool) -> None:
+        self.solves += 1
+        self.iterations += run.iterations
+        self.solve_seconds += run.seconds
+        self.build_seconds += build_seconds
+        self.cached &= cached
+
+
+@dataclass
+class Span:
+    """A span of the route: waypoints ``first .. last``, its boundary conditions, its mesh
+    (intervals per segment) and, for fixed-duration plans, its duration [s]."""
+
+    first: int
+    last: int
+    intervals: tuple[int, ...]
+    start: FloatArray | None = None  #: None: the route's start at rest
+    end: End = "goal"
+    duration: float | None = None
+
+    def __post_init__(self) -> None:
+        if len(self.intervals) != self.last - self.first:
+            raise ValueError("a span needs one interval count per segment")
+
+
+@dataclass
+class SpanOutcome:
+    """A span solved: the run, its solution (None unless the run converged), the dense limit
+    ratios, the span's segments (0-based within the span) failing a required check, and the
+    mesh gain predicted per segment (:func:`planners.mesh.mesh_gains`)."""
+
+    span: Span
+    run: Run
+    sol: Solution | None
+    dense: dict[str, float] = field(default_factory=dict)
+    bad: set[int] = field(default_factory=set)
+    gains: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def ok(self) -> bool:
+        return self.run.status.ok and self.sol is not None
+
+
+def subproblem(problem: PlanProblem, first: int, last: int) -> PlanProblem:
+    """``problem`` restricted to waypoints ``first .. last`` (no new validation: the
+    waypoints and limits are those of a validated problem)."""
+    if first == 0 and last == len(problem.waypoints) - 1:
+        return problem
+    return problem.model_copy(update={"waypoints": list(problem.waypoints[first : last + 1])})
+
+
+def _solve_once(
+    tr: Transcription, w0: FloatArray, lbw: FloatArray, ubw: FloatArray,
+    lbg: FloatArray, ubg: FloatArray, q: FloatArray, deadline: float,
+) -> Run:  # fmt: skip
+    tr.deadline[0] = deadline
+    t0 = time.perf_counter()
+    res = tr.solver(x0=w0, p=q, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+    seconds = time.perf_counter() - t0
+    tr.solves += 1
+    stats = tr.solver.stats()
+    rs = str(stats.get("return_status", "unknown"))
+    status = _STATUS.get(rs, PlanStatus.solver_failure)
+    if rs == "User_Requested_Stop" and time.perf_counter() > deadline:
+        status = PlanStatus.time_limit
+    w = np.asarray(res["x"], dtype=float).ravel()
+    if status.ok and not np.all(np.isfinite(w)):
+        status = PlanStatus.solver_failure
+    lam_g = np.asarray(res["lam_g"], dtype=float).ravel()
+    return Run(status, rs, w, float(res["f"]), int(stats.get("iter_count", 0)), seconds, lam_g)
+
+
+def solve_span(
+    problem: PlanProblem,
+    guess: PathGuess,
+    span: Span,
+    *,
+    w_time: float,
+    w_energy: float,
+    deadline: float,
+    cache: TranscriptionCache,
+    counters: Counters,
+    tau_ref: FloatArray | None = None,
+    energy_ref: float | None = None,
+    use_corridor: bool = True,
+    torque_scale: float = 1.0,
+    check: bool = True,
+) -> SpanOutcome:
+    """Solve ``span`` of ``problem`` from ``guess`` (the span's own, its clock at 0).
+
+    ``tau_ref`` (segment durations scaling the mesh term) and ``energy_ref`` default to the
+    guess's own. With ``check`` the solution gets the dense limit check and the kinematic
+    consistency check (:mod:`planners.checks`), and the mesh gains are estimated.
+    """
+    sub = subproblem(problem, span.first, span.last)
+    layout = Layout(span.intervals, active_families(sub, use_corridor=use_corridor))
+    tr, cached = cache.get(layout)
+    if tau_ref is None:
+        tau_ref = np.diff(guess.waypoint_times)
+    if energy_ref is None:
+        energy_ref = guess_energy(sub, guess)
+    q = nlp_parameters(sub, layout, w_time, w_energy, tau_ref, energy_ref)
+    psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
+    fixed = span.duration is not None or problem.duration is not None
+    b = nlp_bounds(
+        sub,
+        layout,
+        psi_wp,
+        use_duration=fixed and w_time == 0.0,
+        use_corridor=use_corridor,
+        torque_scale=torque_scale,
+        start=span.start,
+        end=span.end,
+        duration=span.duration,
+    )
+    w0 = np.clip(initial_decision(layout, guess), b.lbw, b.ubw)
+    run = _solve_once(tr, w0, b.lbw, b.ubw, b.lbg, b.ubg, q, deadline)
+    counters.add(run, 0.0 if cached else tr.build_seconds, cached)
+    sol = Solution.from_w(layout, run.w) if run.status.ok else None
+    out = SpanOutcome(span, run, sol)
+    if sol is not None and check:
+        out.dense, out.bad = dense_check(sub, sol)
+        out.bad |= inconsistent_segments(sub, sol)
+        if run.lam_g is not None:
+            out.gains = mesh_gains(layout, run.lam_g, run.w, q)
+    return out
+
+
+def guess_from_solution(sol: Solution) -> PathGuess:
+    """A guess sampled from a solution (four points per interval)."""
+    t = sol.dense_times(4)
+    z, _ = sol.evaluate(t)
+    c = [z[:, i] for i in range(NZ)]
+    return PathGuess(t, c[0], c[1], c[2], c[3], c[4], c[5], c[6], sol.waypoint_times)
