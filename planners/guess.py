@@ -91,14 +91,16 @@ def _tangents(problem: PlanProblem) -> FloatArray:
 def _speed_profile(
     s: FloatArray, v_cap: FloatArray, accel: float, zero_at: np.ndarray
 ) -> FloatArray:
-    v = v_cap.copy()
-    v[zero_at] = 0.0
-    ds = np.diff(s)
-    for i in range(len(s) - 1):
-        v[i + 1] = min(v[i + 1], np.sqrt(v[i] ** 2 + 2.0 * accel * ds[i]))
-    for i in range(len(s) - 2, -1, -1):
-        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * accel * ds[i]))
-    return v
+    """The fastest speed profile under ``v_cap`` with |dV/dt| <= ``accel``, at rest at
+    ``zero_at``: in u = V^2 the forward pass u_i+1 <= u_i + 2 a (s_i+1 - s_i) unrolls to
+    u_i = min_j<=i (cap_j + 2 a (s_i - s_j)), a running minimum (the backward pass alike)."""
+    u = v_cap.copy() ** 2
+    u[zero_at] = 0.0
+    u = np.minimum(u, 2 * accel * s + np.minimum.accumulate(u - 2 * accel * s))
+    r = s[-1] - s
+    u = np.minimum(u, 2 * accel * r + np.minimum.accumulate((u - 2 * accel * r)[::-1])[::-1])
+    out: FloatArray = np.sqrt(np.maximum(u, 0.0))
+    return out
 
 
 def initial_guess(problem: PlanProblem) -> PathGuess:

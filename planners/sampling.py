@@ -13,12 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from model.dynamics import FloatArray
-from planners.collocation import (
-    DEGREE,
-    derivative_interpolation_matrix,
-    interpolation_matrix,
-    radau_points,
-)
+from planners.collocation import DEGREE, lagrange_basis, radau_points
 from planners.transcription import Layout
 
 
@@ -93,12 +88,18 @@ class Solution:
         # a time on a mesh point belongs to the interval it ends (tau = 1 is collocated)
         j = np.clip(np.searchsorted(self.t_start, t, side="left") - 1, 0, self.h.size - 1)
         tau = np.clip((t - self.t_start[j]) / self.h[j], 0.0, 1.0)
-        Lm = interpolation_matrix(tau)
-        Dm = derivative_interpolation_matrix(tau)
-        idx = DEGREE * j[:, None] + np.arange(DEGREE + 1)[None, :]
-        Zs = self.Z[idx]  # (K, 4, 7)
-        z = np.einsum("kr,krn->kn", Lm, Zs)
-        zdot = np.einsum("kr,krn->kn", Dm, Zs) / self.h[j][:, None]
+        basis = lagrange_basis()  # (4 polynomials, 4 coefficients, highest power first)
+        powers = np.column_stack([tau**3, tau**2, tau, np.ones_like(tau)])
+        dpowers = np.column_stack([3 * tau**2, 2 * tau, np.ones_like(tau), np.zeros_like(tau)])
+        Lm = powers @ basis.T  # (K, 4): l_r(tau)
+        Dm = dpowers @ basis.T  # (K, 4): l_r'(tau)
+        z = np.zeros((t.size, self.Z.shape[1]))
+        zdot = np.zeros_like(z)
+        for r in range(DEGREE + 1):
+            Zr = self.Z[DEGREE * j + r]
+            z += Lm[:, r, None] * Zr
+            zdot += Dm[:, r, None] * Zr
+        zdot /= self.h[j][:, None]
         return z, zdot
 
     def evaluate_consistent(

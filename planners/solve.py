@@ -45,6 +45,7 @@ from planners.checks import (
     drift_tolerance,
     inconsistent_segments,
 )
+from planners.fallback import stop_and_turn
 from planners.guess import PathGuess, initial_guess
 from planners.mesh import (
     MAX_INTERVALS,
@@ -77,6 +78,12 @@ OVERLAP_SEGMENTS = 2
 OVERLAP_SECONDS = 2.0
 #: a window has at least this many segments (unless the route is shorter)
 MIN_WINDOW_SEGMENTS = 3
+#: typical cost of one interval in a solve [s] (IPOPT's ~25 iterations); the optimisation
+#: is not started when the time left is under a quarter of it
+SECONDS_PER_INTERVAL = 4e-3
+#: time kept for the result: a constant and a cost per output sample [s]
+RESERVE_SECONDS = 0.03
+RESERVE_SECONDS_PER_SAMPLE = 8e-6
 
 
 @dataclass
@@ -157,12 +164,25 @@ def _kept_end(ctx: _Context, first: int, last: int) -> int:
     return max(kept, first + 1)
 
 
-def _first_plan(ctx: _Context, mesh: tuple[int, ...]) -> _Assembly | SpanOutcome:
+@dataclass
+class _Cut:
+    """The time limit stopped the first plan: the plan from the start to waypoint ``at``,
+    where it is at rest (None if no window was solved)."""
+
+    reached: Solution | None
+    at: int
+
+
+def _first_plan(ctx: _Context, mesh: tuple[int, ...]) -> _Assembly | SpanOutcome | _Cut:
     """The whole route in one span, or in windows (module docstring); a failed span's
-    outcome when one fails."""
+    outcome when one fails, what was reached when the time limit stopped it."""
     S = len(mesh)
     if ctx.fixed or sum(mesh) <= WINDOW_INTERVALS:
+        if _hopeless(ctx, sum(mesh)):
+            return _Cut(None, 0)
         out = ctx.solve(Span(0, S, mesh), ctx.guess)
+        if out.run.status is PlanStatus.time_limit:
+            return _Cut(None, 0)
         if not out.ok:
             return out
         assert out.sol is not None
@@ -171,11 +191,19 @@ def _first_plan(ctx: _Context, mesh: tuple[int, ...]) -> _Assembly | SpanOutcome
     gains: list[FloatArray] = []
     status = PlanStatus.optimal
     first, start = 0, None
+    tail: Solution | None = None  # the last window beyond its kept part (to its stop)
+    tail_end = 0
     while True:
         last = _window_end(mesh, first)
         final = last == S
-        span = Span(first, last, mesh[first:last], start=start, end="goal" if final else "stop")
-        out = ctx.solve(span, ctx.guess.restrict(first, last))
+        out: SpanOutcome | None = None
+        if not _hopeless(ctx, sum(mesh[first:last])):
+            span = Span(first, last, mesh[first:last], start=start, end="goal" if final else "stop")
+            out = ctx.solve(span, ctx.guess.restrict(first, last))
+        if out is None or out.run.status is PlanStatus.time_limit:
+            if tail is None:
+                return _Cut(None, 0)
+            return _Cut(Solution.concatenate([*parts, tail]), tail_end)
         if not out.ok:
             return out
         assert out.sol is not None
@@ -185,9 +213,17 @@ def _first_plan(ctx: _Context, mesh: tuple[int, ...]) -> _Assembly | SpanOutcome
         status = _worse(status, out.run.status)
         if final:
             break
+        tail, tail_end = out.sol.segments(kept - first, last - first), last
         start = out.sol.boundary_state(kept - first)
         first = kept
     return _Assembly(Solution.concatenate(parts), status, np.concatenate(gains))
+
+
+def _hopeless(ctx: _Context, intervals: int) -> bool:
+    """Whether the time left cannot possibly solve an NLP of ``intervals`` intervals (a
+    quarter of its typical cost, SECONDS_PER_INTERVAL each)."""
+    left = ctx.deadline - time.perf_counter()
+    return left < 0.25 * SECONDS_PER_INTERVAL * intervals
 
 
 def _drifting_segments(problem: PlanProblem, sol: Solution, samples: PlanSamples) -> set[int]:
@@ -429,8 +465,14 @@ def plan(
     hint = cache.mesh_hint(hint_key)
     mesh = hint or mesh_intervals(problem)
     fixed = problem.duration is not None
-    ctx = _Context(problem, guess, cache, deadline, *((0.0, 1.0) if fixed else (1.0, 0.0)))
+    # the optimisation stops early enough to leave the result its own time
+    reserve = _reserve(problem, guess)
+    ctx = _Context(
+        problem, guess, cache, deadline - reserve, *((0.0, 1.0) if fixed else (1.0, 0.0))
+    )
     first = _first_plan(ctx, mesh)
+    if isinstance(first, _Cut):
+        return _cut_short(ctx, first, time_limit, mesh)
     if isinstance(first, SpanOutcome):
         return _failure(ctx, first, mesh, diagnose)
     asm = first
@@ -450,6 +492,52 @@ def plan(
         status = PlanStatus.acceptable
     info = _solver_info(ctx, asm.refinements)
     return build_result(problem, asm.sol, status, msg, info, dense, samples)
+
+
+def _reserve(problem: PlanProblem, guess: PathGuess) -> float:
+    """Seconds kept for building the result (sampling, references, re-simulation, checks),
+    from the number of samples of a plan as long as the guess's and a half."""
+    samples = 1.5 * float(guess.waypoint_times[-1]) / problem.sample_period
+    return RESERVE_SECONDS + RESERVE_SECONDS_PER_SAMPLE * samples
+
+
+def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...]) -> PlanResult:
+    """The answer when the time limit stopped the first plan: what was reached, then
+    :func:`planners.fallback.stop_and_turn` to the goal, checked like every plan; the
+    ``time_limit`` status only if not even that holds."""
+    problem = ctx.problem
+    S = len(problem.waypoints) - 1
+    try:
+        if cut.reached is None:
+            sol = stop_and_turn(problem)
+            where = "before it had a first plan; the plan"
+        else:
+            psi = float(cut.reached.boundary_state(cut.at)[2])
+            rest = stop_and_turn(subproblem(problem, cut.at, S), start_heading=psi)
+            sol = Solution.concatenate([cut.reached, rest])
+            where = f"at waypoint {cut.at} of {S}; from there the plan"
+    except ValueError:
+        return PlanResult(
+            status=PlanStatus.time_limit,
+            message=f"solver stopped: the time limit of {time_limit:.4g} s",
+            solver=_solver_info(ctx, 0),
+            mesh=list(mesh),
+        )
+    dense, bad, samples = _checks(problem, sol)
+    guess_s = float(ctx.guess.waypoint_times[-1])
+    gain = max(0.0, 1.0 - guess_s / sol.duration)
+    msg = (
+        f"the time limit of {time_limit:.4g} s cut the optimisation short {where} drives "
+        f"each leg straight, stops and turns on the spot; it takes {sol.duration:.4g} s, "
+        f"the initial guess's time scaling (which the optimisation improves on) "
+        f"{guess_s:.4g} s: the duration may still improve by at least {100 * gain:.0f} %"
+    )
+    over = {k: v for k, v in dense.items() if v > 1 + DENSE_TOLERANCE}
+    if over or bad:
+        worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))
+        msg += f"; it still exceeds: {worst or 'a check between the mesh points'}"
+    info = _solver_info(ctx, 0)
+    return build_result(problem, sol, PlanStatus.acceptable, msg, info, dense, samples)
 
 
 def _failure(
