@@ -180,13 +180,13 @@ def _first_plan(ctx: _Context, mesh: tuple[int, ...]) -> _Assembly | SpanOutcome
     if ctx.fixed or sum(mesh) <= WINDOW_INTERVALS:
         if _hopeless(ctx, sum(mesh)):
             return _Cut(None, 0)
-        out = ctx.solve(Span(0, S, mesh), ctx.guess)
-        if out.run.status is PlanStatus.time_limit:
+        whole = ctx.solve(Span(0, S, mesh), ctx.guess)
+        if whole.run.status is PlanStatus.time_limit:
             return _Cut(None, 0)
-        if not out.ok:
-            return out
-        assert out.sol is not None
-        return _Assembly(out.sol, out.run.status, out.gains)
+        if not whole.ok:
+            return whole
+        assert whole.sol is not None
+        return _Assembly(whole.sol, whole.run.status, whole.gains)
     parts: list[Solution] = []
     gains: list[FloatArray] = []
     status = PlanStatus.optimal
