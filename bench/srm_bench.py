@@ -30,16 +30,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from model.params import default_robot  # noqa: E402
-from model.srm.example import example_trajectory  # noqa: E402
-from model.srm.params import default_motor  # noqa: E402
-from model.srm.simulate import (  # noqa: E402
+from model.params import default_robot
+from model.srm.example import example_trajectory
+from model.srm.params import default_motor
+from model.srm.simulate import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_STEP,
     DriveResult,
     simulate_drives,
 )
-from model.srm.tables import drive_tables  # noqa: E402
+from model.srm.tables import drive_tables
 
 _COMPILE_SNIPPET = """
 import time, numpy as np

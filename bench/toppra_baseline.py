@@ -4,8 +4,10 @@ A not-a-knot cubic spline x(u), y(u) through the waypoints, u the cumulative cho
 is time-parameterised by TOPP-RA (the ``toppra`` package) under the motor-torque limit of
 the corrected eq. (9) (solved for the motor torques, which are affine in the path
 acceleration and quadratic in the path speed, as TOPP-RA requires) and the speed limit, on
-``GRIDPOINTS`` grid points spread over the route by arc length. A stop waypoint splits the
-route into pieces that start and end at rest. The robot must have no dissipation (the
+``GRIDPOINTS`` grid points spread over the route by path parameter. One spline passes every
+waypoint (the heading stays continuous, as a differential-drive robot's must, also through a
+stop), with its end tangents along the start and goal headings where given; a stop waypoint
+splits it into pieces that start and end at rest. The robot must have no dissipation (the
 TOPP-RA form needs the torques quadratic in the path speed). TOPP-RA knows nothing of the
 torque-rate limit, so its plans are not drivable by ours; its compute time is the yardstick
 of the fleet bench's speed targets, and its duration the yardstick of their quality.
@@ -17,10 +19,12 @@ import itertools
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from model.dynamics import FloatArray
 from planners import PlanProblem
 
 GRIDPOINTS = 400
@@ -34,17 +38,29 @@ class ToppraResult:
     seconds: float
 
 
-def _pieces(problem: PlanProblem) -> list[np.ndarray]:
-    """Waypoint index ranges between stops (each piece starts and ends at rest)."""
-    cuts = (
-        [0] + [k for k, w in enumerate(problem.waypoints) if w.stop] + [len(problem.waypoints) - 1]
-    )
-    cuts = sorted(set(cuts))
-    return [np.arange(a, b + 1) for a, b in itertools.pairwise(cuts)]
+def _spline(problem: PlanProblem) -> tuple[CubicSpline, FloatArray]:
+    """The cubic spline through all waypoints, x(u), y(u) with u the cumulative chord
+    length, its end tangents along the given start and goal headings (not-a-knot where none
+    is given), and the knots u."""
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+
+    def end(heading: float | None) -> Any:
+        if heading is None:
+            return "not-a-knot" if len(pts) > 3 else (2, np.zeros(2))
+        return (1, np.array([math.cos(heading), math.sin(heading)]))
+
+    bc = (end(problem.waypoints[0].heading), end(problem.waypoints[-1].heading))
+    return CubicSpline(u, pts, bc_type=bc), u
 
 
 def toppra_plan(problem: PlanProblem, gridpoints: int = GRIDPOINTS) -> ToppraResult:
-    """TOPP-RA's minimum time for ``problem``'s waypoints on a cubic spline (module doc)."""
+    """TOPP-RA's minimum time for ``problem``'s waypoints on a cubic spline (module doc).
+
+    One spline passes every waypoint (so the heading is continuous, as a differential-drive
+    robot's must be); the path is split at the stop waypoints into pieces that TOPP-RA
+    parameterises from rest to rest, with ``gridpoints`` grid points spread over the route
+    by path parameter."""
     import toppra
     import toppra.algorithm as talgo
     import toppra.constraint as tcon
@@ -54,8 +70,7 @@ def toppra_plan(problem: PlanProblem, gridpoints: int = GRIDPOINTS) -> ToppraRes
     if robot.viscous_friction or robot.rolling_resistance:
         raise ValueError("the TOPP-RA baseline assumes a robot without dissipation")
     t0 = time.perf_counter()
-    pts_all = np.array([[w.x, w.y] for w in problem.waypoints])
-    total = float(np.sum(np.linalg.norm(np.diff(pts_all, axis=0), axis=1)))
+    xy, u = _spline(problem)
     eta_n = robot.gear_efficiency * robot.gear_ratio
     a45, m4, a54, m5 = robot.a45, robot.m4, robot.a54, robot.m5
     v_max = lim.speed if lim.speed is not None else 10.0
@@ -73,17 +88,14 @@ def toppra_plan(problem: PlanProblem, gridpoints: int = GRIDPOINTS) -> ToppraRes
 
     F = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]])
     g = np.array([lim.motor_torque] * 4 + [v_max**2])
+    cuts = sorted({0, len(u) - 1} | {k for k, w in enumerate(problem.waypoints) if w.stop})
     duration = 0.0
-    for idx in _pieces(problem):
-        pts = pts_all[idx]
-        u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-        bc = "not-a-knot" if len(pts) > 3 else "natural"
-        xy = CubicSpline(u, pts, bc_type=bc)
-        n = max(8, round(gridpoints * u[-1] / total))
-        ud = np.linspace(0.0, u[-1], n)
+    for a, b in itertools.pairwise(cuts):
+        n = max(8, round(gridpoints * (u[b] - u[a]) / u[-1]))
+        ud = np.linspace(u[a], u[b], n)
         d1 = xy(ud, 1)
         psi = np.unwrap(np.arctan2(d1[:, 1], d1[:, 0]))
-        path = toppra.SplineInterpolator(ud, np.column_stack([xy(ud), psi]))
+        path = toppra.SplineInterpolator(ud - ud[0], np.column_stack([xy(ud), psi]))
         con = tcon.SecondOrderConstraint(
             inv_dyn,
             lambda _q: F,
@@ -91,7 +103,9 @@ def toppra_plan(problem: PlanProblem, gridpoints: int = GRIDPOINTS) -> ToppraRes
             dof=3,
             discretization_scheme=tcon.DiscretizationType.Interpolation,
         )
-        inst = talgo.TOPPRA([con], path, gridpoints=ud, parametrizer="ParametrizeConstAccel")
+        inst = talgo.TOPPRA(
+            [con], path, gridpoints=ud - ud[0], parametrizer="ParametrizeConstAccel"
+        )
         traj = inst.compute_trajectory(0.0, 0.0)
         if traj is None:
             return ToppraResult(math.nan, time.perf_counter() - t0)

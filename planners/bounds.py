@@ -72,8 +72,9 @@ def nlp_bounds(
     lbw[si[:, 4]], ubw[si[:, 4]] = -om, om
     lbw[ti], ubw[ti] = -tmax, tmax
     lbw[layout.h_index], ubw[layout.h_index] = 1e-4, 1e3
-    for idx in (layout.c_index, layout.e_index):
-        lbw[idx], ubw[idx] = 0.0, 1e5
+    lbw[layout.c_index], ubw[layout.c_index] = 0.0, 1e5
+    if layout.shape.timed:
+        lbw[layout.e_index], ubw[layout.e_index] = 0.0, 1e5
     lbw[layout.d_index], ubw[layout.d_index] = 1e-3, 1e4
     lbw[layout.fixed_index] = ubw[layout.fixed_index] = 0.0
     bp = layout.boundary_points()
@@ -106,6 +107,8 @@ def nlp_bounds(
         lbw[ti[last_mesh]] = ubw[ti[last_mesh]] = z1[5:7]
     fixed = duration if duration is not None else problem.duration
     if use_duration and fixed is not None:
+        if not layout.shape.timed:
+            raise ValueError("a fixed duration needs a layout with the 'duration' family")
         lbw[layout.e_index[-1]] = ubw[layout.e_index[-1]] = fixed
 
     W, Pw, alat = (

@@ -191,7 +191,8 @@ def _solution(problem: PlanProblem, pieces: list[_Piece], n_segments: int) -> So
     counts = np.bincount([p.segment for p in pieces], minlength=n_segments)
     if np.any(counts == 0):
         raise ValueError("every segment needs at least one piece")
-    layout = Layout(tuple(int(c) for c in counts), active_families(problem))
+    timed = ("duration",) if problem.duration is not None else ()
+    layout = Layout(tuple(int(c) for c in counts), (*active_families(problem), *timed))
     cols = np.array(
         [[p.x0, p.y0, p.theta, p.q0, p.v0, p.a0, p.jerk, p.h, p.kind == "line"] for p in pieces]
     )

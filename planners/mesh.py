@@ -42,6 +42,53 @@ def bucket(n: int) -> int:
     return INTERVAL_BUCKETS[-1]
 
 
+def _total_buckets() -> tuple[int, ...]:
+    """Interval counts an NLP may have: 4..16 in steps of 2, then about 8 % apart."""
+    out = list(range(4, 17, 2))
+    while out[-1] < 100_000:
+        out.append(max(out[-1] + 2, round(out[-1] * TOTAL_BUCKET_STEP / 2) * 2))
+    return tuple(out)
+
+
+#: ratio between consecutive total interval counts of :func:`fit_to_bucket`
+TOTAL_BUCKET_STEP = 1.08
+
+
+def fit_to_bucket(intervals: tuple[int, ...], need: ArrayLike | None = None) -> tuple[int, ...]:
+    """``intervals`` with intervals added until their total is one of a few counts (about
+    8 % apart), so that requests of nearby sizes share one built NLP (its structure is the
+    total and the families, :mod:`planners.transcription`). Each interval goes to the segment
+    whose ``need`` (default: its count) per interval it has is largest."""
+    counts = list(intervals)
+    total = sum(counts)
+    target = next(b for b in _total_buckets() if b >= total)
+    weight = np.asarray(counts if need is None else need, dtype=float)
+    while total < target:
+        k = int(np.argmax(weight / np.asarray(counts, dtype=float)))
+        counts[k] += 1
+        total += 1
+    return tuple(counts)
+
+
+def interval_need(problem: PlanProblem) -> FloatArray:
+    """The unrounded interval count of each segment (see :func:`mesh_intervals`), (S,)."""
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    d = np.diff(pts, axis=0)
+    length = np.linalg.norm(d, axis=1)
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs(np.angle(np.exp(1j * np.diff(ang))))  # at interior waypoints
+    need = np.empty(length.size)
+    for k in range(length.size):
+        t_in = turn[k - 1] / 2 if k > 0 else 0.0
+        t_out = turn[k] / 2 if k < len(turn) else 0.0
+        if k == 0 and problem.waypoints[0].heading is not None:
+            t_in = abs(float(np.angle(np.exp(1j * (ang[0] - problem.waypoints[0].heading)))))
+        if k == len(length) - 1 and problem.waypoints[-1].heading is not None:
+            t_out = abs(float(np.angle(np.exp(1j * (problem.waypoints[-1].heading - ang[-1])))))
+        need[k] = 2 + length[k] / METRES_PER_INTERVAL + (t_in + t_out) / RADIANS_PER_INTERVAL
+    return need
+
+
 def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
     """Intervals per segment: 2 + length / 0.75 m + turning / (pi/8), bucketed, in [4, 64].
 
@@ -50,22 +97,10 @@ def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
     Turning of a segment is half the heading change at each of its ends (chord directions,
     or the given headings at the ends).
     """
-    pts = np.array([[w.x, w.y] for w in problem.waypoints])
-    d = np.diff(pts, axis=0)
-    length = np.linalg.norm(d, axis=1)
-    ang = np.arctan2(d[:, 1], d[:, 0])
-    turn = np.abs(np.angle(np.exp(1j * np.diff(ang))))  # at interior waypoints
-    out = []
-    for k in range(len(length)):
-        t_in = turn[k - 1] / 2 if k > 0 else 0.0
-        t_out = turn[k] / 2 if k < len(turn) else 0.0
-        if k == 0 and problem.waypoints[0].heading is not None:
-            t_in = abs(float(np.angle(np.exp(1j * (ang[0] - problem.waypoints[0].heading)))))
-        if k == len(length) - 1 and problem.waypoints[-1].heading is not None:
-            t_out = abs(float(np.angle(np.exp(1j * (problem.waypoints[-1].heading - ang[-1])))))
-        n = 2 + length[k] / METRES_PER_INTERVAL + (t_in + t_out) / RADIANS_PER_INTERVAL
-        out.append(bucket(int(min(max(math.ceil(n), MIN_INTERVALS), MAX_INITIAL_INTERVALS))))
-    return tuple(out)
+    need = interval_need(problem)
+    return tuple(
+        bucket(int(min(max(math.ceil(n), MIN_INTERVALS), MAX_INITIAL_INTERVALS))) for n in need
+    )
 
 
 def mesh_gains(layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray) -> FloatArray:

@@ -71,7 +71,7 @@ from planners.transcription import DEFAULT_CACHE, TranscriptionCache
 MAX_REFINEMENTS = 3
 DEFAULT_TIME_LIMIT = 60.0
 #: a route whose mesh has more intervals is planned in windows of about this many
-WINDOW_INTERVALS = 160
+WINDOW_INTERVALS = 120
 #: a window's kept part ends at least this many segments, and this much of the guess's
 #: time [s], before the window's end
 OVERLAP_SEGMENTS = 2
@@ -173,14 +173,17 @@ class _Cut:
     at: int
 
 
-def _first_plan(ctx: _Context, mesh: tuple[int, ...]) -> _Assembly | SpanOutcome | _Cut:
+def _first_plan(
+    ctx: _Context, mesh: tuple[int, ...], fit: bool = True
+) -> _Assembly | SpanOutcome | _Cut:
     """The whole route in one span, or in windows (module docstring); a failed span's
-    outcome when one fails, what was reached when the time limit stopped it."""
+    outcome when one fails, what was reached when the time limit stopped it. ``fit=False``
+    keeps ``mesh`` as it is (a remembered mesh) instead of fitting spans to a bucket."""
     S = len(mesh)
     if ctx.fixed or sum(mesh) <= WINDOW_INTERVALS:
         if _hopeless(ctx, sum(mesh)):
             return _Cut(None, 0)
-        whole = ctx.solve(Span(0, S, mesh), ctx.guess)
+        whole = ctx.solve(Span(0, S, mesh, fit=fit), ctx.guess)
         if whole.run.status is PlanStatus.time_limit:
             return _Cut(None, 0)
         if not whole.ok:
@@ -198,7 +201,8 @@ def _first_plan(ctx: _Context, mesh: tuple[int, ...]) -> _Assembly | SpanOutcome
         final = last == S
         out: SpanOutcome | None = None
         if not _hopeless(ctx, sum(mesh[first:last])):
-            span = Span(first, last, mesh[first:last], start=start, end="goal" if final else "stop")
+            end = "goal" if final else "stop"
+            span = Span(first, last, mesh[first:last], start=start, end=end, fit=fit)
             out = ctx.solve(span, ctx.guess.restrict(first, last))
         if out is None or out.run.status is PlanStatus.time_limit:
             if tail is None:
@@ -470,7 +474,7 @@ def plan(
     ctx = _Context(
         problem, guess, cache, deadline - reserve, *((0.0, 1.0) if fixed else (1.0, 0.0))
     )
-    first = _first_plan(ctx, mesh)
+    first = _first_plan(ctx, mesh, fit=hint is None)
     if isinstance(first, _Cut):
         return _cut_short(ctx, first, time_limit, mesh)
     if isinstance(first, SpanOutcome):

@@ -22,7 +22,7 @@ from planners.bounds import guess_energy, initial_decision, nlp_bounds, nlp_para
 from planners.checks import dense_check, inconsistent_segments
 from planners.constraints import NZ
 from planners.guess import PathGuess
-from planners.mesh import active_families, mesh_gains
+from planners.mesh import active_families, fit_to_bucket, interval_need, mesh_gains
 from planners.problem import PlanProblem
 from planners.result import PlanStatus
 from planners.sampling import Solution
@@ -85,6 +85,8 @@ class Span:
     start: FloatArray | None = None  #: None: the route's start at rest
     end: End = "goal"
     duration: float | None = None
+    #: add intervals to reach one of a few totals (:func:`planners.mesh.fit_to_bucket`)
+    fit: bool = True
 
     def __post_init__(self) -> None:
         if len(self.intervals) != self.last - self.first:
@@ -161,7 +163,11 @@ def solve_span(
     consistency check (:mod:`planners.checks`), and the mesh gains are estimated.
     """
     sub = subproblem(problem, span.first, span.last)
-    layout = Layout(span.intervals, active_families(sub, use_corridor=use_corridor))
+    fixed = span.duration is not None or problem.duration is not None
+    use_duration = fixed and w_time == 0.0
+    families = active_families(sub, use_corridor=use_corridor)
+    intervals = fit_to_bucket(span.intervals, interval_need(sub)) if span.fit else span.intervals
+    layout = Layout(intervals, (*families, "duration") if use_duration else families)
     tr, cached = cache.get(layout)
     if tau_ref is None:
         tau_ref = np.diff(guess.waypoint_times)
@@ -169,12 +175,11 @@ def solve_span(
         energy_ref = guess_energy(sub, guess)
     q = nlp_parameters(sub, layout, w_time, w_energy, tau_ref, energy_ref)
     psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
-    fixed = span.duration is not None or problem.duration is not None
     b = nlp_bounds(
         sub,
         layout,
         psi_wp,
-        use_duration=fixed and w_time == 0.0,
+        use_duration=use_duration,
         use_corridor=use_corridor,
         torque_scale=torque_scale,
         start=span.start,

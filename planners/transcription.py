@@ -97,13 +97,44 @@ N_QEXTRA = 7
 NQG = NP + N_QEXTRA
 #: per-interval parameters: phi_j, tau_ref,k, a_j, b_j, W_k (2), W_k+1 (2)
 NQL = 8
-HEAD = NS + NU + 2  #: s_0, T_0, c_-1, e_-1
-BLOCK = DEGREE * NS + NU + 4  #: three Radau states, T_j+1, h_j, c_j, d_j, e_j
 TAIL = 1  #: d_N
 #: offsets inside a block
 _B_STATES, _B_T, _B_H, _B_C, _B_D, _B_E = 0, DEGREE * NS, DEGREE * NS + NU, 18, 19, 20
-#: one interval's local vector: s_j (5), T_j (2), c_j-1, e_j-1, block j (21), d_j+1
-NL = NS + NU + 2 + BLOCK + 1
+
+
+@dataclass(frozen=True)
+class Shape:
+    """Sizes of the decision vector's parts. ``timed``: the plan has a fixed duration, so
+    each block also carries e_j, the time at its interval's end (a minimum-time plan needs no
+    clock: its objective sums the h_j, and one variable less per interval in the coupling
+    between intervals keeps MUMPS's fronts smaller)."""
+
+    timed: bool
+
+    @property
+    def head(self) -> int:
+        """s_0, T_0, c_-1 (and e_-1)."""
+        return NS + NU + 1 + int(self.timed)
+
+    @property
+    def block(self) -> int:
+        """Three Radau states, T_j+1, h_j, c_j, d_j (and e_j)."""
+        return DEGREE * NS + NU + 3 + int(self.timed)
+
+    @property
+    def local(self) -> int:
+        """One interval's local vector: s_j, T_j, c_j-1 (, e_j-1), block j, d_j+1."""
+        return self.head + self.block + 1
+
+    @property
+    def links(self) -> int:
+        return 2 + int(self.timed)
+
+
+def shape_of(families: tuple[str, ...]) -> Shape:
+    return Shape(timed="duration" in families)
+
+
 CACHE_SIZE = 48
 HINTS_SIZE = 256
 H_MIN_FRACTION = 0.5
@@ -131,7 +162,6 @@ PATH_POINTS = 4
 N_DEFECTS = NS * DEGREE
 N_MESH_ROWS = 2
 N_RATE_ROWS = 2 * NU
-N_LINK_ROWS = 3
 
 
 def rows_per_point(families: tuple[str, ...]) -> int:
@@ -147,7 +177,7 @@ def interval_row_counts(families: tuple[str, ...]) -> dict[str, int]:
         "path": PATH_POINTS * rows_per_point(families),
         "mesh": N_MESH_ROWS,
         "rate": N_RATE_ROWS,
-        "link": N_LINK_ROWS,
+        "link": shape_of(families).links,
     }
 
 
@@ -186,8 +216,13 @@ class Layout:
         return 1 + DEGREE * self.n_intervals
 
     @property
+    def shape(self) -> Shape:
+        return shape_of(self.families)
+
+    @property
     def n_w(self) -> int:
-        return HEAD + BLOCK * self.n_intervals + TAIL
+        sh = self.shape
+        return sh.head + sh.block * self.n_intervals + TAIL
 
     @property
     def n_q(self) -> int:
@@ -261,7 +296,8 @@ class Layout:
     # ---- indices into w ----------------------------------------------------------------
 
     def _block(self, offset: int) -> np.ndarray:
-        return HEAD + BLOCK * np.arange(self.n_intervals) + offset
+        sh = self.shape
+        return sh.head + sh.block * np.arange(self.n_intervals) + offset
 
     @cached_property
     def state_index(self) -> np.ndarray:
@@ -298,33 +334,39 @@ class Layout:
 
     @cached_property
     def e_index(self) -> np.ndarray:
-        """Index in w of e_j, the time at the interval's end, shape (N,)."""
+        """Index in w of e_j, the time at the interval's end (a timed shape only), (N,)."""
+        if not self.shape.timed:
+            raise ValueError("a minimum-time layout has no clock e_j")
         return self._block(_B_E)
 
     @property
     def fixed_index(self) -> np.ndarray:
-        """The bookkeeping entries fixed at zero: c_-1, e_-1 and d_N."""
-        return np.array([NS + NU, NS + NU + 1, self.n_w - 1])
+        """The bookkeeping entries fixed at zero: c_-1 (, e_-1) and d_N."""
+        head = [NS + NU, NS + NU + 1] if self.shape.timed else [NS + NU]
+        return np.array([*head, self.n_w - 1])
 
     @cached_property
     def local_index(self) -> np.ndarray:
-        """Index in w of every entry of every interval's local vector, shape (NL, N).
+        """Index in w of every entry of every interval's local vector, (Shape.local, N).
 
         Interval j sees s_j (the previous interval's last state), T_j, c_j-1, e_j-1, its own
         block and d_j+1 (the head and tail stand in at the ends)."""
         N = self.n_intervals
-        blk = HEAD + BLOCK * np.arange(N)
-        prev = np.concatenate([[HEAD - BLOCK], blk[:-1]])  # a virtual block before the first
-        out = np.empty((NL, N), dtype=np.int64)
+        sh = self.shape
+        head, block, nl = sh.head, sh.block, sh.local
+        blk = head + block * np.arange(N)
+        prev = np.concatenate([[head - block], blk[:-1]])  # a virtual block before the first
+        out = np.empty((nl, N), dtype=np.int64)
         last_state = _B_STATES + (DEGREE - 1) * NS
         for k in range(NS):
             out[k] = np.where(np.arange(N) == 0, k, prev + last_state + k)
         for k in range(NU):
             out[NS + k] = np.where(np.arange(N) == 0, NS + k, prev + _B_T + k)
         out[NS + NU] = np.where(np.arange(N) == 0, NS + NU, prev + _B_C)
-        out[NS + NU + 1] = np.where(np.arange(N) == 0, NS + NU + 1, prev + _B_E)
-        out[HEAD : HEAD + BLOCK] = blk[None, :] + np.arange(BLOCK)[:, None]
-        out[NL - 1] = np.concatenate([blk[1:] + _B_D, [self.n_w - 1]])
+        if sh.timed:
+            out[NS + NU + 1] = np.where(np.arange(N) == 0, NS + NU + 1, prev + _B_E)
+        out[head : head + block] = blk[None, :] + np.arange(block)[:, None]
+        out[nl - 1] = np.concatenate([blk[1:] + _B_D, [self.n_w - 1]])
         return out
 
     # ---- packing -----------------------------------------------------------------------
@@ -362,7 +404,8 @@ class Layout:
         seg_start = np.concatenate([[0.0], np.cumsum(np.bincount(seg, weights=h))])[seg]
         w[self.c_index] = e - seg_start
         w[self.d_index] = np.bincount(seg, weights=h, minlength=self.n_segments)[seg]
-        w[self.e_index] = e
+        if self.shape.timed:
+            w[self.e_index] = e
         return w
 
     def interval_parameters(self, tau_ref: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
@@ -441,19 +484,20 @@ class IntervalFunctions:
 @cache
 def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
     """The rows and objective of one interval (module docstring) and their derivatives."""
-    v = ca.SX.sym("v", NL)
+    sh = shape_of(families)
+    v = ca.SX.sym("v", sh.local)
     ql = ca.SX.sym("ql", NQL)
     qg = ca.SX.sym("qg", NQG)
     p = qg[:NP]
     T_scale, w_time, w_energy, w_reg, u_scale, rate, w_mesh_n = (qg[NP + i] for i in range(7))
     phi, tau_ref, a, b = ql[0], ql[1], ql[2], ql[3]
     w0, w1 = ql[4:6], ql[6:8]
-    o = HEAD
+    o = sh.head
     S = [v[0:NS]] + [v[o + NS * r : o + NS * (r + 1)] for r in range(DEGREE)]
-    T_prev, c_prev, e_prev = v[NS : NS + NU], v[NS + NU], v[NS + NU + 1]
+    T_prev, c_prev = v[NS : NS + NU], v[NS + NU]
     T_next = v[o + _B_T : o + _B_T + NU]
-    h, c_j, d_j, e_j = v[o + _B_H], v[o + _B_C], v[o + _B_D], v[o + _B_E]
-    d_next = v[NL - 1]
+    h, c_j, d_j = v[o + _B_H], v[o + _B_C], v[o + _B_D]
+    d_next = v[sh.local - 1]
 
     f_motor = functions()["f_motor"]
     D = derivative_matrix()
@@ -481,7 +525,10 @@ def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
     mesh = ca.vertcat(h - H_MIN_FRACTION * phi * d_j, h - H_MAX_FRACTION * phi * d_j)
     dT = (T_next - T_prev) / u_scale
     rate_rows = ca.vertcat(dT - rate / u_scale * h, dT + rate / u_scale * h)
-    link = ca.vertcat(c_j - a * c_prev - h, d_j - b * d_next - (1 - b) * c_j, e_j - e_prev - h)
+    links = [c_j - a * c_prev - h, d_j - b * d_next - (1 - b) * c_j]
+    if sh.timed:
+        links.append(v[o + _B_E] - v[NS + NU + 1] - h)  # e_j = e_j-1 + h_j
+    link = ca.vertcat(*links)
     g = ca.vertcat(*defects, *path, mesh, rate_rows, link)
     f = (
         w_time * h
@@ -536,10 +583,11 @@ def _expressions(layout: Layout) -> dict[str, Any]:
     q = ca.MX.sym("q", layout.n_q)
     qg = q[:NQG]
     QL = ca.reshape(q[NQG:], NQL, N)
-    blocks = ca.reshape(w[HEAD : HEAD + BLOCK * N], BLOCK, N)
+    sh = layout.shape
+    blocks = ca.reshape(w[sh.head : sh.head + sh.block * N], sh.block, N)
     last_state = list(range((DEGREE - 1) * NS, DEGREE * NS))
-    carried = [*last_state, _B_T, _B_T + 1, _B_C, _B_E]
-    prev = ca.horzcat(w[0:HEAD], blocks[carried, 0 : N - 1])
+    carried = [*last_state, _B_T, _B_T + 1, _B_C] + ([_B_E] if sh.timed else [])
+    prev = ca.horzcat(w[0 : sh.head], blocks[carried, 0 : N - 1])
     d_next = ca.horzcat(blocks[_B_D, 1:N], w[n_w - 1])
     V = ca.vertcat(prev, blocks, d_next)
 
@@ -560,7 +608,10 @@ def _expressions(layout: Layout) -> dict[str, Any]:
 
     # gradient: the intervals' gradients summed onto w
     scatter = ca.DM(
-        ca.Sparsity.triplet(n_w, NL * N, loc.T.reshape(-1).tolist(), list(range(NL * N))), 1.0
+        ca.Sparsity.triplet(
+            n_w, sh.local * N, loc.T.reshape(-1).tolist(), list(range(sh.local * N))
+        ),
+        1.0,
     )
     f_g, grads = fn.gradient.map(N)(V, QL, qg)
     grad = ca.densify(ca.mtimes(scatter, ca.vec(grads)))
@@ -607,6 +658,10 @@ IPOPT_OPTIONS: dict[str, Any] = {
     # MUMPS's QAMD ordering: 10-40 % less time per factorisation than its automatic choice
     # on these KKT systems (bench/README.md)
     "mumps_pivot_order": 6,
+    # no iterative refinement of a linear solve that is accurate already (IPOPT still
+    # refines when the residual asks for it): 10 % less time per iteration, the same
+    # iterations on random warehouse routes (bench/README.md)
+    "min_refinement_steps": 0,
     "print_level": 0,
     "sb": "yes",
     "max_wall_time": 600.0,

@@ -143,11 +143,23 @@ def test_infeasible_request_is_diagnosed(client: httpx.Client) -> None:
     assert "minimum time" in p.diagnosis.suggestions["duration"]
 
 
-def test_solver_time_limit(client: httpx.Client) -> None:
+def test_time_limit_is_an_answer(client: httpx.Client) -> None:
+    """A time limit too short to optimise gets a drivable, verified plan (stop-and-turn from
+    where the optimisation stopped), status acceptable, with the cut named."""
     body = {**scenario("long-route-30"), "time_limit": 0.05, "currents": False}
-    p = problem(client.post("/v1/plan", json=body), 422, "solver_time_limit")
-    assert p.time_limit == pytest.approx(0.05)
-    assert p.solver_status == "time_limit"
+    t0 = time.perf_counter()
+    r = client.post("/v1/plan", json=body)
+    wall = time.perf_counter() - t0
+    assert r.status_code == 200, r.text
+    plan = r.json()
+    assert plan["status"] == "acceptable"
+    assert "time limit of 0.05 s cut the optimisation short" in plan["message"]
+    assert "may still improve by at least" in plan["message"]
+    ver = plan["verification"]
+    assert max(ver["limit_ratios"].values()) <= 1.001
+    assert ver["resim_max_waypoint_error"] < 0.01
+    assert plan["solver"]["time_limit"] == pytest.approx(0.05)
+    assert wall < 10.0  # the answer comes at once, not after an optimisation
 
 
 def test_time_limit_is_capped_by_the_server(client: httpx.Client) -> None:

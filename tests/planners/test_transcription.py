@@ -72,7 +72,10 @@ def test_pack_unpack_round_trip_and_linear_torques() -> None:
     seg = layout.segment_of_interval()
     tau = layout.tau(w)
     np.testing.assert_allclose(w[layout.d_index], tau[seg], rtol=1e-14)
-    np.testing.assert_allclose(w[layout.e_index], np.cumsum(h), rtol=1e-14)
+    timed = Layout(INTERVALS, (*FAMILIES, "duration"))
+    np.testing.assert_allclose(timed.pack(Z, h)[timed.e_index], np.cumsum(h), rtol=1e-14)
+    with pytest.raises(ValueError):
+        _ = layout.e_index
     last = layout.last_of_segment()
     np.testing.assert_allclose(w[layout.c_index][last], tau, rtol=1e-14)
     # every entry of w has one meaning
@@ -82,11 +85,12 @@ def test_pack_unpack_round_trip_and_linear_torques() -> None:
         layout.h_index,
         layout.c_index,
         layout.d_index,
-        layout.e_index,
         layout.fixed_index,
     ]
     every = np.sort(np.concatenate(parts))
     np.testing.assert_array_equal(every, np.arange(layout.n_w))
+    # the timed layout adds the clock e_j and e_-1 to every block and to the head
+    assert timed.n_w == layout.n_w + layout.n_intervals + 1
 
 
 def test_rows_and_bounds_line_up() -> None:
@@ -130,17 +134,21 @@ def test_rows_and_bounds_line_up() -> None:
             fi = state_derivative(problem.robot, pts[i, :5], pts[i, 5:7])[0]
             want = D[i] @ pts[:, :5] - h[j] * fi
             np.testing.assert_allclose(defects[j, i - 1], want, rtol=1e-12, atol=1e-12)
-    # the duration is the last e; a fixed duration is its bound
+    # the duration is the last e of a timed layout; a fixed duration is its bound
     fixed = PROBLEM.model_copy(update={"duration": 7.0})
-    bd = nlp_bounds(fixed, layout, np.zeros(4), use_duration=True)
-    assert bd.lbw[layout.e_index[-1]] == bd.ubw[layout.e_index[-1]] == 7.0
+    timed = Layout(INTERVALS, (*FAMILIES, "duration"))
+    bd = nlp_bounds(fixed, timed, np.zeros(4), use_duration=True)
+    assert bd.lbw[timed.e_index[-1]] == bd.ubw[timed.e_index[-1]] == 7.0
+    with pytest.raises(ValueError):
+        nlp_bounds(fixed, layout, np.zeros(4), use_duration=True)
 
 
-def test_assembled_derivatives_equal_casadi_derivatives() -> None:
+@pytest.mark.parametrize("timed", [False, True])
+def test_assembled_derivatives_equal_casadi_derivatives(timed: bool) -> None:
     """The Jacobian and Hessian scattered from the intervals' blocks against CasADi's AD of
     the assembled g and f (an independent derivation through the mapped graph)."""
     problem = PROBLEM.resolved()
-    layout = Layout(INTERVALS, FAMILIES)
+    layout = Layout(INTERVALS, (*FAMILIES, "duration") if timed else FAMILIES)
     ex = _expressions(layout)
     w_sym, q_sym = ex["w"], ex["q"]
     lam_f = ca.MX.sym("lf")
