@@ -56,6 +56,7 @@ def worker_config(settings: Settings) -> WorkerConfig:
         max_samples=settings.max_samples,
         currents_max_duration=settings.currents_max_duration,
         currents_max_buckets=settings.currents_max_buckets,
+        currents_parallel=settings.currents_parallel,
     )
 
 

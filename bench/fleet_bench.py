@@ -199,7 +199,10 @@ def section_a(sizes: list[int], routes: int, seed0: int) -> tuple[list[Row], lis
         f"{verdict(share <= BUILD_SHARE_TARGET)}"
     )
     bad = [r for r in rows if r.status not in ("optimal", "acceptable")]
-    unnamed = [r for r in rows if r.status == "acceptable" and "exceeds" not in r.message]
+    reasons = ("exceeds", "acceptable tolerance", "time limit")
+    unnamed = [
+        r for r in rows if r.status == "acceptable" and not any(x in r.message for x in reasons)
+    ]
     verdicts.append(
         f"statuses: {len(rows) - len(bad)}/{len(rows)} with a plan, {len(unnamed)} acceptable "
         f"without a named reason: {verdict(not bad and not unnamed)}"

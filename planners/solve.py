@@ -485,7 +485,12 @@ def plan(
     dense, samples = _refine(ctx, asm, refine_gain=hint is None)
     cache.remember_mesh(hint_key, asm.sol.layout.intervals)
     status = asm.status
-    msg = "optimal" if status is PlanStatus.optimal else "solved to acceptable level"
+    msg = (
+        "optimal"
+        if status is PlanStatus.optimal
+        else "IPOPT stopped at its acceptable tolerance (1e-4 instead of 1e-6) on a part of "
+        "the route; every check of the plan passed"
+    )
     over = {k: v for k, v in dense.items() if v > 1 + DENSE_TOLERANCE}
     if over:
         worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))

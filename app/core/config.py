@@ -77,6 +77,11 @@ class Settings(BaseSettings):
         le=36_000.0,
         description="longest trajectory whose phase currents are simulated [s]",
     )
+    currents_parallel: bool = Field(
+        default=True,
+        description="simulate the two motors' phase currents in two threads (the SRM kernel "
+        "releases the GIL): half the wall time of a plan's currents on an idle second core",
+    )
     currents_max_buckets: int = Field(
         default=20_000,
         ge=10,

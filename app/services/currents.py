@@ -104,6 +104,7 @@ def simulate_currents(
     *,
     max_duration: float,
     max_buckets: int,
+    parallel: bool = False,
 ) -> tuple[dict[str, Any] | None, list[str]]:
     """Phase currents of both drives along the references, shaped for the API.
 
@@ -115,6 +116,7 @@ def simulate_currents(
         options: output period, bucket cap and envelope flag of the request.
         max_duration: longest run simulated [s]; longer ones are skipped with a warning.
         max_buckets: the server's cap on buckets per phase.
+        parallel: simulate the two motors in two threads.
 
     Returns:
         (the ``currents`` object or None, warnings).
@@ -147,6 +149,7 @@ def simulate_currents(
         motor_speed_left,
         motor_speed_right,
         output_period=period,
+        parallel=parallel,
     )
     ripple = np.asarray(res.torque_ripple, dtype=float)
     out: dict[str, Any] = {

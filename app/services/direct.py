@@ -132,6 +132,7 @@ def run_simulate(
                 task.currents,
                 max_duration=config.currents_max_duration,
                 max_buckets=config.currents_max_buckets,
+                parallel=config.currents_parallel,
             )
     body = {
         "t": col(res.t),

@@ -190,6 +190,7 @@ def run_plan(
             options,
             max_duration=config.currents_max_duration,
             max_buckets=config.currents_max_buckets,
+            parallel=config.currents_parallel,
         )
     currents_seconds = time.perf_counter() - t1
     body: dict[str, Any] = {

@@ -20,6 +20,7 @@ class WorkerConfig:
     max_samples: int = 200_000
     currents_max_duration: float = 300.0
     currents_max_buckets: int = 20_000
+    currents_parallel: bool = True
 
 
 @dataclass(frozen=True)
