@@ -137,7 +137,8 @@ def interval_end_states(
     Interval j starts at state ``starts[j]`` (shape (n, 5)), lasts ``durations[j]`` [s]
     (shape (n,)) and has the motor torque linear from ``torque_start[j]`` to
     ``torque_end[j]`` [N m] (shapes (n, 2)). Each interval takes the same number of classical
-    RK4 steps, ``max(min_steps, ceil(max h / max_step))``, all intervals evaluated together
+    RK4 steps, ``max(min_steps, ceil(max h / max_step))`` (at most ``MAX_STEPS``; longer
+    intervals get longer steps), all intervals evaluated together
     with NumPy (:mod:`model.vectorised`). Returns the end states, shape (n, 5). Used to
     measure the local error of a discretised trajectory: with 8 steps over the scenario
     suite's intervals (up to 0.56 s) the error of that measure is within 5 % of itself,
@@ -152,7 +153,7 @@ def interval_end_states(
         raise ValueError("starts (n, 5), torque_start/torque_end (n, 2), durations (n,)")
     if n == 0:
         return np.zeros((0, NX))
-    steps = _steps(max(min_steps, int(np.ceil(float(h.max()) / max_step))))
+    steps = _steps(min(max(min_steps, int(np.ceil(float(h.max()) / max_step))), MAX_STEPS))
     q = np.vstack([T0.T, T1.T, h[None, :]])
     (xf,) = _rk4_columns(steps, _key(params))(x0.T, q)
     return np.asarray(xf.T, dtype=float)
@@ -197,6 +198,8 @@ def _rk4_columns(substeps: int, p: tuple[float, ...]) -> ColumnFunction:
 RK4_MAX_STEP = 0.01
 #: intervals per native call of the chained integrator
 RK4_CHUNK = 512
+#: most RK4 steps per interval of :func:`interval_end_states` (its function is unrolled)
+MAX_STEPS = 64
 
 
 @cache

@@ -18,6 +18,7 @@ of that motion.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -35,6 +36,8 @@ RATE_SHARE = 0.85
 SPEED_SHARE = 0.98
 #: share of the torque a turn on the spot may spend on the a45 omega^2 term of eq. (9)
 CENTRIPETAL_SHARE = 0.3
+#: longest plan [s] (the longest duration a request may ask for)
+MAX_DURATION = 3600.0
 #: speed [m/s] and yaw rate [rad/s] caps when no limit bounds them
 FREE_SPEED = 5.0
 FREE_YAW_RATE = 10.0
@@ -148,10 +151,14 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def stop_and_turn(problem: PlanProblem, start_heading: float | None = None) -> Solution:
+def stop_and_turn(
+    problem: PlanProblem, start_heading: float | None = None, duration: float | None = None
+) -> Solution:
     """The plan of the module docstring for ``problem`` (at rest at its start, in
     ``start_heading`` if given, else in its first waypoint's heading or its first leg's
-    direction)."""
+    direction). With ``duration`` [s] the plan is slowed down uniformly to take exactly that
+    long (time scaled by k >= 1: speeds / k, accelerations / k^2, jerks / k^3, so every limit
+    holds still better); a ValueError if it needs longer."""
     line, turn = _limits(problem)
     wps = problem.waypoints
     pts = np.array([[w.x, w.y] for w in wps])
@@ -184,6 +191,21 @@ def stop_and_turn(problem: PlanProblem, start_heading: float | None = None) -> S
         nxt = wps[k + 1].heading
         if nxt is not None:
             psi = turn_to(k, float(nxt), float(pts[k + 1, 0]), float(pts[k + 1, 1]))
+    natural = sum(p.h for p in pieces)
+    if not math.isfinite(natural) or natural > MAX_DURATION:
+        raise ValueError(f"stopping at every waypoint would take {natural:.4g} s")
+    if duration is not None:
+        if natural > duration * (1 + 1e-9):
+            raise ValueError(
+                f"stopping at every waypoint takes {natural:.4g} s, more than {duration:.4g} s"
+            )
+        k_t = duration / natural
+        pieces = [
+            dataclasses.replace(
+                p, h=p.h * k_t, v0=p.v0 / k_t, a0=p.a0 / k_t**2, jerk=p.jerk / k_t**3
+            )
+            for p in pieces
+        ]
     return _solution(problem, pieces, len(lengths))
 
 

@@ -66,7 +66,7 @@ from planners.spans import (
     solve_span,
     subproblem,
 )
-from planners.transcription import DEFAULT_CACHE, TranscriptionCache
+from planners.transcription import DEFAULT_CACHE, TranscriptionCache, WarmStart
 
 MAX_REFINEMENTS = 3
 DEFAULT_TIME_LIMIT = 60.0
@@ -76,6 +76,9 @@ WINDOW_INTERVALS = 120
 #: time [s], before the window's end
 OVERLAP_SEGMENTS = 2
 OVERLAP_SECONDS = 2.0
+#: a repeat of a request whose final mesh has at most this many intervals solves the whole
+#: route as one NLP on it (and keeps its converged point for the next repeat)
+REPEAT_WHOLE_INTERVALS = 400
 #: a window has at least this many segments (unless the route is shorter)
 MIN_WINDOW_SEGMENTS = 3
 #: typical cost of one interval in a solve [s] (IPOPT's ~25 iterations); the optimisation
@@ -235,8 +238,11 @@ def _drifting_segments(problem: PlanProblem, sol: Solution, samples: PlanSamples
     misses a waypoint by more than :func:`planners.checks.drift_tolerance`: the largest
     contributors to the drift (the local errors of :func:`planners.checks.
     drift_contributions`) that together hold at least half of it."""
-    if float(np.max(samples.resim_errors)) <= drift_tolerance(problem):
+    worst = float(np.max(samples.resim_errors))
+    if worst <= drift_tolerance(problem):
         return set()
+    if not np.isfinite(worst):
+        return set(range(sol.layout.n_segments))
     d = drift_contributions(problem, sol)
     per_seg = np.bincount(
         sol.layout.segment_of_interval(), weights=d, minlength=sol.layout.n_segments
@@ -474,7 +480,20 @@ def plan(
     ctx = _Context(
         problem, guess, cache, deadline - reserve, *((0.0, 1.0) if fixed else (1.0, 0.0))
     )
-    first = _first_plan(ctx, mesh, fit=hint is None)
+    warm = cache.warm_start(hint_key) if hint is not None else None
+    whole: SpanOutcome | None = None
+    first: _Assembly | SpanOutcome | _Cut | None = None
+    if hint is not None and (warm is not None or sum(hint) <= REPEAT_WHOLE_INTERVALS):
+        # a repeat: the whole route as one NLP on the mesh the first call ended on, from
+        # the converged point of the last repeat when there is one
+        whole = ctx.solve(Span(0, len(hint), hint, fit=False), guess, warm=warm)
+        if whole.ok:
+            assert whole.sol is not None
+            first = _Assembly(whole.sol, whole.run.status, whole.gains)
+        else:
+            whole = None
+    if first is None:
+        first = _first_plan(ctx, mesh, fit=hint is None)
     if isinstance(first, _Cut):
         return _cut_short(ctx, first, time_limit, mesh)
     if isinstance(first, SpanOutcome):
@@ -484,6 +503,12 @@ def plan(
     # optional refinements for optimality that it already settled
     dense, samples = _refine(ctx, asm, refine_gain=hint is None)
     cache.remember_mesh(hint_key, asm.sol.layout.intervals)
+    if whole is not None and asm.refinements == 0 and whole.run.lam_x is not None:
+        assert whole.run.lam_g is not None and whole.sol is not None
+        key = whole.sol.layout.key
+        cache.remember_warm_start(
+            hint_key, WarmStart(key, whole.run.w, whole.run.lam_x, whole.run.lam_g)
+        )
     status = asm.status
     msg = (
         "optimal"
@@ -516,23 +541,28 @@ def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...
     ``time_limit`` status only if not even that holds."""
     problem = ctx.problem
     S = len(problem.waypoints) - 1
+    failed = PlanResult(
+        status=PlanStatus.time_limit,
+        message=f"the time limit of {time_limit:.4g} s left no time to optimise, and no plan "
+        "that stops at every waypoint holds this request's limits and duration",
+        solver=_solver_info(ctx, 0),
+        mesh=list(mesh),
+    )
     try:
         if cut.reached is None:
-            sol = stop_and_turn(problem)
+            sol = stop_and_turn(problem, duration=problem.duration)
             where = "before it had a first plan; the plan"
         else:
             psi = float(cut.reached.boundary_state(cut.at)[2])
             rest = stop_and_turn(subproblem(problem, cut.at, S), start_heading=psi)
             sol = Solution.concatenate([cut.reached, rest])
             where = f"at waypoint {cut.at} of {S}; from there the plan"
-    except ValueError:
-        return PlanResult(
-            status=PlanStatus.time_limit,
-            message=f"solver stopped: the time limit of {time_limit:.4g} s",
-            solver=_solver_info(ctx, 0),
-            mesh=list(mesh),
-        )
-    dense, bad, samples = _checks(problem, sol)
+        dense, bad, samples = _checks(problem, sol)
+    except (ValueError, ArithmeticError):
+        return failed
+    worst = max(dense.values(), default=0.0)
+    if not np.isfinite(samples.resim_errors).all() or not worst <= 1 + DENSE_TOLERANCE:
+        return failed
     guess_s = float(ctx.guess.waypoint_times[-1])
     gain = max(0.0, 1.0 - guess_s / sol.duration)
     msg = (
@@ -541,10 +571,8 @@ def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...
         f"the initial guess's time scaling (which the optimisation improves on) "
         f"{guess_s:.4g} s: the duration may still improve by at least {100 * gain:.0f} %"
     )
-    over = {k: v for k, v in dense.items() if v > 1 + DENSE_TOLERANCE}
-    if over or bad:
-        worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))
-        msg += f"; it still exceeds: {worst or 'a check between the mesh points'}"
+    if bad:
+        msg += "; a check between the mesh points still fails where the optimisation stopped"
     info = _solver_info(ctx, 0)
     return build_result(problem, sol, PlanStatus.acceptable, msg, info, dense, samples)
 

@@ -26,7 +26,7 @@ from planners.mesh import active_families, fit_to_bucket, interval_need, mesh_ga
 from planners.problem import PlanProblem
 from planners.result import PlanStatus
 from planners.sampling import Solution
-from planners.transcription import Layout, Transcription, TranscriptionCache
+from planners.transcription import Layout, Transcription, TranscriptionCache, WarmStart
 
 _STATUS = {
     "Solve_Succeeded": PlanStatus.optimal,
@@ -53,6 +53,7 @@ class Run:
     iterations: int
     seconds: float
     lam_g: FloatArray | None = None
+    lam_x: FloatArray | None = None
 
 
 @dataclass
@@ -122,10 +123,17 @@ def subproblem(problem: PlanProblem, first: int, last: int) -> PlanProblem:
 def _solve_once(
     tr: Transcription, w0: FloatArray, lbw: FloatArray, ubw: FloatArray,
     lbg: FloatArray, ubg: FloatArray, q: FloatArray, deadline: float,
+    warm: WarmStart | None = None,
 ) -> Run:  # fmt: skip
     tr.deadline[0] = deadline
     t0 = time.perf_counter()
-    res = tr.solver(x0=w0, p=q, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+    if warm is None:
+        res = tr.solver(x0=w0, p=q, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+    else:
+        res = tr.solver(
+            x0=warm.w, lam_x0=warm.lam_x, lam_g0=warm.lam_g,
+            p=q, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg,
+        )  # fmt: skip
     seconds = time.perf_counter() - t0
     tr.solves += 1
     stats = tr.solver.stats()
@@ -137,7 +145,9 @@ def _solve_once(
     if status.ok and not np.all(np.isfinite(w)):
         status = PlanStatus.solver_failure
     lam_g = np.asarray(res["lam_g"], dtype=float).ravel()
-    return Run(status, rs, w, float(res["f"]), int(stats.get("iter_count", 0)), seconds, lam_g)
+    lam_x = np.asarray(res["lam_x"], dtype=float).ravel()
+    iters = int(stats.get("iter_count", 0))
+    return Run(status, rs, w, float(res["f"]), iters, seconds, lam_g, lam_x)
 
 
 def solve_span(
@@ -155,12 +165,14 @@ def solve_span(
     use_corridor: bool = True,
     torque_scale: float = 1.0,
     check: bool = True,
+    warm: WarmStart | None = None,
 ) -> SpanOutcome:
     """Solve ``span`` of ``problem`` from ``guess`` (the span's own, its clock at 0).
 
     ``tau_ref`` (segment durations scaling the mesh term) and ``energy_ref`` default to the
     guess's own. With ``check`` the solution gets the dense limit check and the kinematic
-    consistency check (:mod:`planners.checks`), and the mesh gains are estimated.
+    consistency check (:mod:`planners.checks`), and the mesh gains are estimated. ``warm``:
+    start from this converged point of the same NLP (a repeat) instead of the guess.
     """
     sub = subproblem(problem, span.first, span.last)
     fixed = span.duration is not None or problem.duration is not None
@@ -168,7 +180,9 @@ def solve_span(
     families = active_families(sub, use_corridor=use_corridor)
     intervals = fit_to_bucket(span.intervals, interval_need(sub)) if span.fit else span.intervals
     layout = Layout(intervals, (*families, "duration") if use_duration else families)
-    tr, cached = cache.get(layout)
+    if warm is not None and warm.key != layout.key:
+        warm = None
+    tr, cached = cache.get(layout, warm=warm is not None)
     if tau_ref is None:
         tau_ref = np.diff(guess.waypoint_times)
     if energy_ref is None:
@@ -187,7 +201,7 @@ def solve_span(
         duration=span.duration,
     )
     w0 = np.clip(initial_decision(layout, guess), b.lbw, b.ubw)
-    run = _solve_once(tr, w0, b.lbw, b.ubw, b.lbg, b.ubg, q, deadline)
+    run = _solve_once(tr, w0, b.lbw, b.ubw, b.lbg, b.ubg, q, deadline, warm)
     counters.add(run, 0.0 if cached else tr.build_seconds, cached)
     sol = Solution.from_w(layout, run.w) if run.status.ok else None
     out = SpanOutcome(span, run, sol)

@@ -668,8 +668,36 @@ IPOPT_OPTIONS: dict[str, Any] = {
 }
 
 
-def build(layout: Layout) -> Transcription:
-    """Build the IPOPT solver for ``layout``'s structure (exact Hessian, MUMPS)."""
+#: IPOPT starting from a converged primal-dual point of the same NLP (a repeat of a request):
+#: the barrier starts small and the point is kept off its bounds by tiny pushes only, so
+#: IPOPT confirms the optimum in 1-2 iterations (square-4m 25 -> 1, long-route-30 19 -> 2)
+WARM_START_OPTIONS: dict[str, Any] = {
+    "warm_start_init_point": "yes",
+    "mu_init": 1e-7,
+    "warm_start_bound_push": 1e-9,
+    "warm_start_bound_frac": 1e-9,
+    "warm_start_slack_bound_push": 1e-9,
+    "warm_start_slack_bound_frac": 1e-9,
+    "warm_start_mult_bound_push": 1e-9,
+}
+#: largest NLP whose primal-dual solution a cache keeps for warm starts (variables)
+WARM_START_MAX_VARIABLES = 30_000
+WARM_STARTS_SIZE = 32
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """A converged primal-dual point of one NLP: w, the bound and the row multipliers."""
+
+    key: tuple[int, tuple[str, ...]]
+    w: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+
+
+def build(layout: Layout, warm: bool = False) -> Transcription:
+    """Build the IPOPT solver for ``layout``'s structure (exact Hessian, MUMPS); ``warm``:
+    with :data:`WARM_START_OPTIONS`, for starting from a :class:`WarmStart`."""
     t0 = time.perf_counter()
     ex = _expressions(layout)
     deadline = [float("inf")]
@@ -681,7 +709,7 @@ def build(layout: Layout) -> Transcription:
         deadline,
     )
     opts: dict[str, Any] = {
-        "ipopt": dict(IPOPT_OPTIONS),
+        "ipopt": {**IPOPT_OPTIONS, **(WARM_START_OPTIONS if warm else {})},
         "print_time": False,
         "error_on_fail": False,
         "calc_lam_p": False,
@@ -700,25 +728,29 @@ def build(layout: Layout) -> Transcription:
 
 
 class TranscriptionCache:
-    """LRU cache of built solvers keyed by :attr:`Layout.key` (thread-safe)."""
+    """LRU cache of built solvers keyed by :attr:`Layout.key` (thread-safe), with what a
+    repeat of a request can reuse: its final mesh and a converged primal-dual point."""
 
     def __init__(self, size: int = CACHE_SIZE) -> None:
         self._size = size
-        self._items: OrderedDict[tuple[int, tuple[str, ...]], Transcription] = OrderedDict()
+        self._items: OrderedDict[tuple[Any, ...], Transcription] = OrderedDict()
         self._lock = Lock()
         self.builds = 0
         #: refined mesh of a request (keyed by the problem's JSON): the same request again
         #: starts there and does not pay the refinement solves a second time
         self._hints: OrderedDict[str, tuple[int, ...]] = OrderedDict()
+        #: a request's converged NLP on that mesh, to start a repeat from
+        self._warm: OrderedDict[str, WarmStart] = OrderedDict()
 
-    def get(self, layout: Layout) -> tuple[Transcription, bool]:
-        """(transcription, was_cached) for ``layout``'s structure."""
-        key = layout.key
+    def get(self, layout: Layout, warm: bool = False) -> tuple[Transcription, bool]:
+        """(transcription, was_cached) for ``layout``'s structure (``warm``: the solver with
+        warm-start options)."""
+        key = (*layout.key, warm)
         with self._lock:
             if key in self._items:
                 self._items.move_to_end(key)
                 return self._items[key], True
-        tr = build(layout)
+        tr = build(layout, warm=warm)
         with self._lock:
             self.builds += 1
             self._items[key] = tr
@@ -739,10 +771,27 @@ class TranscriptionCache:
             while len(self._hints) > HINTS_SIZE:
                 self._hints.popitem(last=False)
 
+    def warm_start(self, key: str) -> WarmStart | None:
+        """The converged point remembered for request ``key``, if any."""
+        with self._lock:
+            return self._warm.get(key)
+
+    def remember_warm_start(self, key: str, warm: WarmStart) -> None:
+        """Remember a request's converged point (NLPs up to WARM_START_MAX_VARIABLES, LRU of
+        WARM_STARTS_SIZE entries)."""
+        if warm.w.size > WARM_START_MAX_VARIABLES:
+            return
+        with self._lock:
+            self._warm[key] = warm
+            self._warm.move_to_end(key)
+            while len(self._warm) > WARM_STARTS_SIZE:
+                self._warm.popitem(last=False)
+
     def clear(self) -> None:
         with self._lock:
             self._items.clear()
             self._hints.clear()
+            self._warm.clear()
 
 
 DEFAULT_CACHE = TranscriptionCache()

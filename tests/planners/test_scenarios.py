@@ -168,13 +168,16 @@ def test_scenario_repeat_is_served_from_the_cache(name: str) -> None:
     assert builds <= first.solver.solves
     # the repeat solves the whole route as one NLP on the mesh the first call ended on; a
     # first call that refined locally never built that NLP, so the first repeat may build
-    # it (once), and every later repeat only solves
+    # it, and the second the same NLP's warm-start solver; later repeats only solve, from
+    # the previous repeat's converged point (1-2 IPOPT iterations)
     again = plan(_problem(name), cache=_cache(name))
-    assert _cache(name).builds <= builds + 1
+    plan(_problem(name), cache=_cache(name))
+    assert _cache(name).builds <= builds + 2
     builds = _cache(name).builds
     again = plan(_problem(name), cache=_cache(name))
     assert again.status is PlanStatus.optimal
     assert again.solver.cached is True
+    assert again.solver.iterations <= 3, again.solver.iterations
     assert _cache(name).builds == builds
     assert again.mesh == first.mesh
     assert first.duration is not None and again.duration is not None
