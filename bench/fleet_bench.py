@@ -10,7 +10,9 @@ stops, a corridor on some, a goal heading on some; ``motor_torque`` 0.6 N m, ``s
 1.5 m/s, the default robot), ``--routes`` of each size N (waypoints), seeds from ``--seed``.
 
 A. ``plan()`` in this process, each route once (the process has solved other routes before,
-   never this one; solver structures built for earlier routes stay cached, as in a service).
+   never this one; solver structures built for earlier routes stay cached, as in a service,
+   and the process first builds the common NLPs as a service worker does in its warm-up,
+   ``planners.warm_up``).
    Per route: wall time, the share spent building NLPs, IPOPT iterations, status, duration,
    open-loop re-simulation error; and TOPP-RA (``bench/toppra_baseline.py``: cubic spline,
    400 grid points) on the same waypoints in the same run: its wall time and duration. Per N:
@@ -57,7 +59,7 @@ import numpy as np
 from bench.http_bench import Server
 from bench.toppra_baseline import toppra_plan
 from examples.warehouse_routes import warehouse_route
-from planners import PlanProblem, PlanStatus, plan
+from planners import PlanProblem, PlanStatus, plan, warm_up
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "examples" / "scenarios"
@@ -322,6 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", default="5,10,20,50,100,200")
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--no-http", action="store_true")
+    ap.add_argument("--no-warm-up", action="store_true", help="skip planners.warm_up()")
     ap.add_argument("--http-routes", type=int, default=None, help="routes per N over HTTP")
     ap.add_argument("--json", type=Path, default=None, help="write the rows here")
     args = ap.parse_args(argv)
@@ -330,6 +333,14 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"fleet bench | python {platform.python_version()} casadi {ca.CasadiMeta.version()} | "
         f"{platform.machine()} | {os.cpu_count()} cores | load {os.getloadavg()[0]:.2f}"
+    )
+    t0 = time.perf_counter()
+    built = 0 if args.no_warm_up else warm_up()
+    print(
+        f"warm-up as a service worker does it: {built} NLPs built in "
+        f"{time.perf_counter() - t0:.1f} s (planners.warm_up; --no-warm-up skips it)"
+        if not args.no_warm_up
+        else "no warm-up: the first routes build their NLPs"
     )
     rows, verdicts = section_a(sizes, args.routes, args.seed)
     scale = statistics.median(r.toppra_seconds for r in rows) / REFERENCE_TOPPRA

@@ -42,6 +42,11 @@ def bucket(n: int) -> int:
     return INTERVAL_BUCKETS[-1]
 
 
+def total_buckets(up_to: int) -> tuple[int, ...]:
+    """The interval totals of :func:`fit_to_bucket` up to ``up_to``."""
+    return tuple(b for b in _total_buckets() if b <= up_to)
+
+
 def _total_buckets() -> tuple[int, ...]:
     """Interval counts an NLP may have: 4..16 in steps of 2, then about 8 % apart."""
     out = list(range(4, 17, 2))

@@ -53,6 +53,7 @@ from planners.mesh import (
     mesh_intervals,
     mesh_limited_segments,
     segments_holding_half,
+    total_buckets,
 )
 from planners.output import PlanSamples, build_result, energy_value, sample_plan
 from planners.problem import PlanProblem
@@ -66,7 +67,7 @@ from planners.spans import (
     solve_span,
     subproblem,
 )
-from planners.transcription import DEFAULT_CACHE, TranscriptionCache, WarmStart
+from planners.transcription import DEFAULT_CACHE, TranscriptionCache, WarmStart, prebuild
 
 MAX_REFINEMENTS = 3
 DEFAULT_TIME_LIMIT = 60.0
@@ -79,6 +80,8 @@ OVERLAP_SECONDS = 2.0
 #: a repeat of a request whose final mesh has at most this many intervals solves the whole
 #: route as one NLP on it (and keeps its converged point for the next repeat)
 REPEAT_WHOLE_INTERVALS = 400
+#: :func:`warm_up` builds the NLPs of every span total up to this many intervals
+PREBUILT_INTERVALS = 2 * WINDOW_INTERVALS
 #: a window has at least this many segments (unless the route is shorter)
 MIN_WINDOW_SEGMENTS = 3
 #: typical cost of one interval in a solve [s] (IPOPT's ~25 iterations); the optimisation
@@ -596,4 +599,19 @@ def _failure(
     )
 
 
-__all__ = ["DEFAULT_TIME_LIMIT", "MAX_REFINEMENTS", "plan", "solve_on_mesh", "subproblem"]
+def warm_up(cache: TranscriptionCache | None = None) -> int:
+    """Build the NLPs of every span size the planner uses for the common families (interval
+    totals up to ``PREBUILT_INTERVALS``, :func:`planners.transcription.prebuild`), so that
+    later requests only solve: what a service worker does before it takes requests (about
+    80 NLPs, 2-3 s). Returns the number built."""
+    return prebuild(cache or DEFAULT_CACHE, total_buckets(PREBUILT_INTERVALS))
+
+
+__all__ = [
+    "DEFAULT_TIME_LIMIT",
+    "MAX_REFINEMENTS",
+    "plan",
+    "solve_on_mesh",
+    "subproblem",
+    "warm_up",
+]

@@ -135,7 +135,7 @@ def shape_of(families: tuple[str, ...]) -> Shape:
     return Shape(timed="duration" in families)
 
 
-CACHE_SIZE = 48
+CACHE_SIZE = 160
 HINTS_SIZE = 256
 H_MIN_FRACTION = 0.5
 H_MAX_FRACTION = 2.0
@@ -795,3 +795,20 @@ class TranscriptionCache:
 
 
 DEFAULT_CACHE = TranscriptionCache()
+
+#: the families most requests use (no optional limit; a corridor), prebuilt by :func:`prebuild`
+COMMON_FAMILIES: tuple[tuple[str, ...], ...] = ((), ("corridor",))
+
+
+def prebuild(
+    cache: TranscriptionCache,
+    sizes: tuple[int, ...],
+    families: tuple[tuple[str, ...], ...] = COMMON_FAMILIES,
+) -> int:
+    """Build the NLPs of every interval count in ``sizes`` for each of ``families`` (a
+    service's warm-up, so that requests only solve); the number built."""
+    before = cache.builds
+    for fam in families:
+        for n in sizes:
+            cache.get(Layout((n,), fam))
+    return cache.builds - before

@@ -130,4 +130,19 @@ def warm_up(config: WorkerConfig) -> dict[str, Any]:
             log.error("warm-up plan failed", extra={"problem": outcome.problem})
     except Exception:
         log.exception("warm-up raised")
-    return {"warmup_ok": ok, "warmup_seconds": time.perf_counter() - t0}
+    t1 = time.perf_counter()
+    built = 0
+    if ok:
+        from planners import warm_up as build_structures
+
+        try:
+            # the NLPs of every span size for the common families: requests only solve
+            built = build_structures()
+        except Exception:
+            log.exception("building the planner's NLPs raised")
+    return {
+        "warmup_ok": ok,
+        "warmup_seconds": time.perf_counter() - t0,
+        "prebuilt_nlps": built,
+        "prebuild_seconds": time.perf_counter() - t1,
+    }
