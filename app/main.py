@@ -57,6 +57,7 @@ def worker_config(settings: Settings) -> WorkerConfig:
         currents_max_duration=settings.currents_max_duration,
         currents_max_buckets=settings.currents_max_buckets,
         currents_parallel=settings.currents_parallel,
+        worker_memory=settings.worker_memory,
     )
 
 

@@ -71,6 +71,20 @@ class Settings(BaseSettings):
         le=10_000_000,
         description="largest number of samples in a request array or a returned trajectory",
     )
+    max_plan_intervals: int = Field(
+        default=10_000,
+        ge=10,
+        le=10_000_000,
+        description="largest planner mesh of a plan request (intervals, about 4 per metre of "
+        "route and per turn); beyond it the answer is 413 naming waypoints",
+    )
+    worker_memory: int = Field(
+        default=0,
+        ge=0,
+        le=1 << 44,
+        description="resident memory a worker may use while it runs a request [bytes]; beyond "
+        "it the worker is replaced and the request answered 413 too_large (0: no limit)",
+    )
     currents_max_duration: float = Field(
         default=300.0,
         ge=0.0,
@@ -87,6 +101,13 @@ class Settings(BaseSettings):
         ge=10,
         le=2_000_000,
         description="cap on the number of current output buckets per phase",
+    )
+    drain_linger: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=60.0,
+        description="after SIGTERM, seconds the socket stays open once the requests in flight "
+        "are answered (a last health check and metrics scrape see the end)",
     )
     retry_after: int = Field(
         default=1, ge=0, le=3600, description="Retry-After of a 503 overloaded answer [s]"

@@ -7,7 +7,9 @@
   inside IPOPT per plan [s]; ``srm_solver_status_total{status}``: plan outcomes.
 - ``srm_pool_workers``, ``srm_pool_workers_ready``, ``srm_pool_busy``, ``srm_pool_queue_depth``,
   ``srm_pool_queue_wait_seconds``, ``srm_pool_rejected_total``, ``srm_pool_worker_restarts_total``,
-  ``srm_pool_worker_crashes_total``, ``srm_pool_worker_timeouts_total``.
+  ``srm_pool_worker_crashes_total``, ``srm_pool_worker_timeouts_total``,
+  ``srm_pool_worker_memory_kills_total``, ``srm_pool_worker_peak_rss_bytes``,
+  ``srm_pool_draining``.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ class _PoolCounters(Collector):
             ("worker_restarts", "worker processes started to replace one"),
             ("worker_crashes", "workers that died while running a task"),
             ("worker_timeouts", "workers killed past a task's hard timeout"),
+            ("worker_memory_kills", "workers killed over SRM_WORKER_MEMORY while running a task"),
         ):
             fam = CounterMetricFamily(f"srm_pool_{name}", help_text)
             fam.add_metric([], stats.get(name, 0))
@@ -92,6 +95,14 @@ class Metrics:
         self.workers_ready = Gauge("srm_pool_workers_ready", "workers serving", registry=r)
         self.busy = Gauge("srm_pool_busy", "workers running a task", registry=r)
         self.queue_depth = Gauge("srm_pool_queue_depth", "jobs waiting for a worker", registry=r)
+        self.peak_rss = Gauge(
+            "srm_pool_worker_peak_rss_bytes",
+            "largest resident memory of a worker running a task (sampled with a memory limit)",
+            registry=r,
+        )
+        self.draining = Gauge(
+            "srm_pool_draining", "1 while the service drains after SIGTERM", registry=r
+        )
 
     def bind_pool(self, pool: Any) -> None:
         """Read the pool gauges and counters from ``pool`` at scrape time."""
@@ -99,6 +110,8 @@ class Metrics:
         self.workers_ready.set_function(lambda: float(pool.workers_ready))
         self.busy.set_function(lambda: float(pool.busy))
         self.queue_depth.set_function(lambda: float(pool.queued))
+        self.peak_rss.set_function(lambda: float(pool.stats.peak_rss))
+        self.draining.set_function(lambda: float(pool.draining))
 
         def read() -> dict[str, int]:
             s = pool.stats
@@ -107,6 +120,7 @@ class Metrics:
                 "worker_restarts": s.restarts,
                 "worker_crashes": s.crashes,
                 "worker_timeouts": s.timeouts,
+                "worker_memory_kills": s.memory_kills,
             }
 
         self.registry.register(_PoolCounters(read))

@@ -18,7 +18,10 @@ class Health(ResponseModel):
 class Readiness(ResponseModel):
     """Readiness: a tiny plan has solved in the worker pool."""
 
-    status: Literal["ready", "starting"]
+    status: Literal["ready", "starting", "draining"] = Field(
+        description="ready: serving; starting: warming up; draining: shutting down, finishing "
+        "the requests it has (new ones get 503 overloaded)"
+    )
     workers: int = Field(description="configured worker processes")
     workers_ready: int = Field(description="worker processes warmed up and serving")
     busy: int = Field(description="workers running a task")

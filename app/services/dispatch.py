@@ -21,6 +21,7 @@ from app.workers.pool import (
     OverloadedError,
     PoolClosedError,
     WorkerCrashedError,
+    WorkerMemoryError,
     WorkerPool,
     WorkerTimeoutError,
 )
@@ -48,10 +49,12 @@ def server_timing(stats: dict[str, Any]) -> str:
     return ", ".join(parts)
 
 
-def hard_timeout(settings: Settings, time_limit: float) -> float:
+def hard_timeout(settings: Settings, time_limit: float, currents: bool = True) -> float:
     """Wall time after which a silent worker is killed [s]: the solver's limit, the drive
-    simulation's allowance (0.5 s per simulated second at most) and a grace."""
-    return time_limit + 0.5 * settings.currents_max_duration + settings.task_grace
+    simulation's allowance (0.5 s per simulated second at most) when the request asks for
+    phase currents, and a grace."""
+    allowance = 0.5 * settings.currents_max_duration if currents else 0.0
+    return time_limit + allowance + settings.task_grace
 
 
 def _problem_of(outcome: Outcome) -> ProblemError:
@@ -65,13 +68,19 @@ def _problem_of(outcome: Outcome) -> ProblemError:
 
 
 async def run_task(
-    pool: WorkerPool, settings: Settings, kind: str, payload: Any, time_limit: float
+    pool: WorkerPool,
+    settings: Settings,
+    kind: str,
+    payload: Any,
+    time_limit: float,
+    currents: bool = True,
 ) -> Response:
-    """Run ``kind(payload)`` in the pool: the JSON response or a raised problem."""
+    """Run ``kind(payload)`` in the pool: the JSON response or a raised problem.
+    ``currents``: the task simulates the SRM drives (its hard timeout allows for it)."""
     task = Task(kind, payload, time_limit=time_limit, request_id=request_id_var.get())
     t0 = time.perf_counter()
     try:
-        outcome = await pool.submit(task, hard_timeout(settings, time_limit))
+        outcome = await pool.submit(task, hard_timeout(settings, time_limit, currents))
     except OverloadedError:
         retry = str(settings.retry_after)
         raise ProblemError(
@@ -84,11 +93,13 @@ async def run_task(
         ) from None
     except PoolClosedError:
         retry = str(settings.retry_after)
+        # the connection closes with the answer: a keep-alive client then reconnects through
+        # its balancer, to a replica that is not going away
         raise ProblemError(
             ProblemCode.overloaded,
             503,
-            "the service is shutting down",
-            headers={"Retry-After": retry},
+            "the service is shutting down; retry on another replica",
+            headers={"Retry-After": retry, "Connection": "close"},
             retry_after=settings.retry_after,
         ) from None
     except WorkerCrashedError:
@@ -96,6 +107,15 @@ async def run_task(
             ProblemCode.internal,
             500,
             "the worker process running this request stopped unexpectedly; it has been replaced",
+        ) from None
+    except WorkerMemoryError as exc:
+        raise ProblemError(
+            ProblemCode.too_large,
+            413,
+            f"the request needed more than the worker memory limit of {exc.limit} bytes "
+            f"({exc.rss} resident when it was stopped); ask for less: fewer waypoints, a "
+            "longer sample_period, or no currents",
+            limit=exc.limit,
         ) from None
     except WorkerTimeoutError:
         raise ProblemError(

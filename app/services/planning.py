@@ -1,5 +1,6 @@
-"""``POST /v1/plan``: request -> :class:`planners.PlanProblem` (service process) and the plan
-with its torque references and phase currents (worker process)."""
+"""``POST /v1/plan``: request -> :class:`planners.PlanProblem`, checked and bounded (service
+process, before the queue), and the plan with its torque references and phase currents
+(worker process)."""
 
 from __future__ import annotations
 
@@ -23,15 +24,23 @@ from app.services.validation import validation_problem
 from app.workers.protocol import WorkerConfig
 from model.srm import MotorParams, default_motor
 from planners import PlanProblem, PlanResult, PlanStatus, plan
+from planners.checks import path_length
+from planners.mesh import mesh_intervals
 
 log = logging.getLogger("app.plan")
+
+#: defaults of the settings max_plan_intervals and max_samples (app.core.config)
+DEFAULT_MAX_PLAN_INTERVALS = 10_000
+DEFAULT_MAX_SAMPLES = 200_000
 
 
 @dataclass(frozen=True)
 class PlanTask:
-    """What a worker needs for one plan (picklable): the validated request."""
+    """What a worker needs for one plan (picklable): the validated request and the planner's
+    problem of it (built and checked in the service process, before the queue)."""
 
     request: PlanRequest
+    problem: PlanProblem
 
     @property
     def currents(self) -> CurrentsOptions | None:
@@ -50,12 +59,51 @@ class PlanTask:
         return None if g is None else g.controller
 
 
-def build_plan_task(request: PlanRequest) -> PlanTask:
-    """The task of a schema-valid request (the planner's own checks run in the worker); a
-    413 at once when a fixed duration already makes the asked gains too large."""
+def build_plan_task(
+    request: PlanRequest,
+    max_intervals: int = DEFAULT_MAX_PLAN_INTERVALS,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+) -> PlanTask:
+    """The task of a schema-valid request, in the service process before the queue: the
+    planner's cross-field checks (a 422 at once, e.g. waypoints closer than 1 cm, even when
+    every worker is busy) and the bounds on its work (a 413 at once: the planner's mesh over
+    ``max_intervals`` intervals names ``waypoints``; a plan that cannot take fewer than
+    ``max_samples`` samples names ``sample_period``; gains too large for a fixed duration)."""
     if request.gains is not None and request.duration is not None:
         check_gains_size(request.duration, request.gains.controller.rate)
-    return PlanTask(request=request)
+    problem = plan_problem(request)
+    check_plan_size(problem, max_intervals, max_samples)
+    return PlanTask(request=request, problem=problem)
+
+
+def check_plan_size(problem: PlanProblem, max_intervals: int, max_samples: int) -> None:
+    """413 ``too_large`` unless the planner's work stays within the bounds (see
+    :func:`build_plan_task`). The sample count is bounded below by the path length over the
+    speed limit (the plan cannot be faster) or the fixed duration."""
+    intervals = sum(mesh_intervals(problem))
+    if intervals > max_intervals:
+        raise too_large(
+            f"the route needs {intervals} mesh intervals, more than the limit of "
+            f"{max_intervals}; split it into shorter routes",
+            max_intervals,
+            "waypoints",
+        )
+    lim = problem.limits
+    if problem.duration is not None:
+        shortest = problem.duration
+    elif lim.speed is not None:
+        shortest = path_length(problem) / lim.speed
+    else:
+        return
+    samples = shortest / problem.sample_period
+    if samples > max_samples:
+        raise too_large(
+            f"the plan takes at least {shortest:.4g} s, {samples:.0f} samples of "
+            f"{problem.sample_period:.4g} s, more than the limit of {max_samples}; ask for a "
+            "longer sample_period",
+            max_samples,
+            "sample_period",
+        )
 
 
 @cache
@@ -139,7 +187,7 @@ def run_plan(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Solve (in a worker): the response body and statistics, or raise a problem."""
     t0 = time.perf_counter()
-    problem = plan_problem(task.request)
+    problem = task.problem
     try:
         result = plan(problem, time_limit=time_limit)
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:

@@ -27,6 +27,7 @@ import asyncio
 import contextlib
 import logging
 import multiprocessing as mp
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -40,6 +41,21 @@ from app.workers.worker import worker_main
 log = logging.getLogger("app.pool")
 
 START_METHOD = "spawn"
+MEMORY_POLL = 0.1  # s: how often a busy worker's resident memory is read (with a limit)
+_PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
+
+
+def resident_memory(pid: int | None) -> int:
+    """Resident memory of process ``pid`` [bytes] (from /proc; 0 if it is gone)."""
+    if pid is None:
+        return 0
+    try:
+        with open(f"/proc/{pid}/statm", "rb") as f:
+            return int(f.read().split()[1]) * _PAGE
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
 MAX_BACKOFF = 30.0  # s: longest pause between restarts of a slot whose workers keep dying
 
 
@@ -63,6 +79,15 @@ class PoolClosedError(PoolError):
     """The pool is shutting down."""
 
 
+class WorkerMemoryError(PoolError):
+    """The worker running the job went over the memory limit and was replaced."""
+
+    def __init__(self, limit: int, rss: int) -> None:
+        super().__init__(f"worker resident memory {rss} bytes over the limit of {limit}")
+        self.limit = limit
+        self.rss = rss
+
+
 @dataclass
 class _Job:
     task: Task
@@ -70,6 +95,8 @@ class _Job:
     future: asyncio.Future[Outcome]
     enqueued: float = field(default_factory=time.perf_counter)
     started: float = 0.0
+    #: the worker's resident memory when the memory watch killed it [bytes]
+    memory_killed: int = 0
 
 
 @dataclass
@@ -94,6 +121,10 @@ class PoolStats:
     timeouts: int = 0
     rejected: int = 0
     completed: int = 0
+    memory_kills: int = 0
+    #: the largest resident memory a worker reached while running a job [bytes] (sampled
+    #: with the memory limit only)
+    peak_rss: int = 0
 
 
 class WorkerPool:
@@ -131,6 +162,9 @@ class WorkerPool:
         self._runners: list[asyncio.Task[None]] = []
         self._inflight = 0
         self._closed = False
+        self._draining = False
+        self._idle = asyncio.Event()
+        self._idle.set()
         self._ready = asyncio.Event()
 
     # ---- state ------------------------------------------------------------------------
@@ -161,8 +195,32 @@ class WorkerPool:
 
     @property
     def ready(self) -> bool:
-        """A tiny plan has solved in the pool, a worker serves and the pool is open."""
-        return self._ready.is_set() and not self._closed and self.workers_ready > 0
+        """A tiny plan has solved in the pool, a worker serves and the pool is open (and not
+        draining)."""
+        return (
+            self._ready.is_set()
+            and not self._closed
+            and not self._draining
+            and self.workers_ready > 0
+        )
+
+    @property
+    def draining(self) -> bool:
+        """The pool finishes what it admitted and admits nothing new (see :meth:`drain`)."""
+        return self._draining
+
+    def drain(self) -> None:
+        """Admit no new job (``submit`` raises :class:`PoolClosedError`, the pool stops being
+        ready); the admitted ones run to their end. :meth:`wait_idle` waits for them."""
+        self._draining = True
+
+    async def wait_idle(self, timeout: float | None = None) -> bool:
+        """Wait until no admitted job is left; False on timeout."""
+        try:
+            await asyncio.wait_for(self._idle.wait(), timeout)
+        except TimeoutError:
+            return False
+        return True
 
     def pids(self) -> list[int]:
         """Process ids of the live workers."""
@@ -208,7 +266,7 @@ class WorkerPool:
     # ---- jobs -------------------------------------------------------------------------
     async def submit(self, task: Task, hard_timeout: float) -> Outcome:
         """Run ``task`` in a worker; raises :class:`OverloadedError` at once when full."""
-        if self._closed:
+        if self._closed or self._draining:
             raise PoolClosedError("the service is shutting down")
         if self._inflight >= self.capacity:
             self.stats.rejected += 1
@@ -216,11 +274,14 @@ class WorkerPool:
         loop = asyncio.get_running_loop()
         job = _Job(task, hard_timeout, loop.create_future())
         self._inflight += 1
+        self._idle.clear()
         try:
             self._queue.put_nowait(job)
             return await job.future
         finally:
             self._inflight -= 1
+            if self._inflight == 0:
+                self._idle.set()
             if not job.future.done():
                 job.future.cancel()
 
@@ -296,6 +357,11 @@ class WorkerPool:
         job.started = time.perf_counter()
         wait = job.started - job.enqueued
         outcome: Outcome | None = None
+        watch = (
+            asyncio.create_task(self._watch_memory(slot.process, job))
+            if self.config.worker_memory > 0
+            else None
+        )
         try:
             outcome = await asyncio.wait_for(self._roundtrip(slot.conn, job.task), job.hard_timeout)
         except asyncio.CancelledError:
@@ -317,26 +383,43 @@ class WorkerPool:
             self._fail(job, WorkerTimeoutError(f"no answer within {job.hard_timeout:.4g} s"))
         except (EOFError, OSError, BrokenPipeError):
             await asyncio.to_thread(slot.process.join, 1.0)
-            code = slot.process.exitcode
-            self.stats.crashes += 1
-            log.error(
-                "worker died while running a task",
-                extra={
-                    "slot": slot.index,
-                    "pid": slot.process.pid,
-                    "exitcode": code,
-                    "kind": job.task.kind,
-                    "request_id": job.task.request_id,
-                },
-            )
             slot.ready = False
-            self._fail(job, WorkerCrashedError(f"worker exited with code {code}"))
+            if job.memory_killed:
+                self.stats.memory_kills += 1
+                log.error(
+                    "worker over its memory limit; killed",
+                    extra={
+                        "slot": slot.index,
+                        "pid": slot.process.pid,
+                        "rss": job.memory_killed,
+                        "limit": self.config.worker_memory,
+                        "kind": job.task.kind,
+                        "request_id": job.task.request_id,
+                    },
+                )
+                self._fail(job, WorkerMemoryError(self.config.worker_memory, job.memory_killed))
+            else:
+                code = slot.process.exitcode
+                self.stats.crashes += 1
+                log.error(
+                    "worker died while running a task",
+                    extra={
+                        "slot": slot.index,
+                        "pid": slot.process.pid,
+                        "exitcode": code,
+                        "kind": job.task.kind,
+                        "request_id": job.task.request_id,
+                    },
+                )
+                self._fail(job, WorkerCrashedError(f"worker exited with code {code}"))
         else:
             self.stats.completed += 1
             outcome.stats["queue_seconds"] = wait
             if not job.future.done():
                 job.future.set_result(outcome)
         finally:
+            if watch is not None:
+                watch.cancel()
             slot.busy = False
             slot.job = None
             if self._on_job_done is not None:
@@ -344,6 +427,20 @@ class WorkerPool:
                     self._on_job_done(job.task, outcome, wait)
                 except Exception:
                     log.exception("job callback failed")
+
+    async def _watch_memory(self, proc: BaseProcess, job: _Job) -> None:
+        """Sample the worker's resident memory every MEMORY_POLL s while it runs ``job``;
+        over the limit, kill it (the job then fails with :class:`WorkerMemoryError`)."""
+        limit = self.config.worker_memory
+        while True:
+            await asyncio.sleep(MEMORY_POLL)
+            rss = resident_memory(proc.pid)
+            self.stats.peak_rss = max(self.stats.peak_rss, rss)
+            if rss > limit and proc.is_alive():
+                job.memory_killed = rss
+                with contextlib.suppress(OSError):
+                    proc.kill()
+                return
 
     @staticmethod
     def _fail(job: _Job, exc: PoolError) -> None:

@@ -21,6 +21,8 @@ class WorkerConfig:
     currents_max_duration: float = 300.0
     currents_max_buckets: int = 20_000
     currents_parallel: bool = True
+    #: resident memory a worker may use while it runs a task [bytes] (0: no limit)
+    worker_memory: int = 0
 
 
 @dataclass(frozen=True)

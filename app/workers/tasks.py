@@ -56,6 +56,15 @@ def _sleep(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[
     return {"slept": seconds}, {}
 
 
+def _alloc(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
+    """Test task: hold ``payload`` MB of touched memory for a second (the memory watch)."""
+    import numpy as np
+
+    block = np.ones(int(float(payload) * 1e6 / 8))
+    time.sleep(1.0)
+    return {"allocated_mb": float(block.nbytes) / 1e6}, {}
+
+
 def _crash(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
     """Test task: die like a native crash (``segfault``), an OOM kill (``kill``) or exit."""
     how = str(payload)
@@ -72,7 +81,7 @@ TASKS: dict[str, TaskFn] = {
     "inverse": _inverse,
     "track": _track,
 }
-TEST_TASKS: dict[str, TaskFn] = {"sleep": _sleep, "crash": _crash}
+TEST_TASKS: dict[str, TaskFn] = {"sleep": _sleep, "crash": _crash, "alloc": _alloc}
 
 
 def run_task(task: Task, config: WorkerConfig) -> Outcome:

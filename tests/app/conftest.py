@@ -83,9 +83,10 @@ def _rss(pid: int) -> int:
     return 0
 
 
-def start_server(tmp: Path, **settings: Any) -> LiveServer:
-    """Start ``python -m app`` with ``SRM_<NAME>`` settings and wait until it is ready."""
-    port = free_port()
+def start_server(tmp: Path, port: int | None = None, **settings: Any) -> LiveServer:
+    """Start ``python -m app`` with ``SRM_<NAME>`` settings (on ``port``, default a free one)
+    and wait until it is ready."""
+    port = port or free_port()
     env = dict(os.environ)
     env.update({"HOST": "127.0.0.1", "PORT": str(port)})
     for key, value in settings.items():

@@ -1,17 +1,27 @@
 """Schemathesis against the committed OpenAPI document on a live server: a bounded number of
 generated requests per operation (examples, coverage and fuzzing phases, positive and
-negative data); no 5xx, and every status, content type, header and body conforms."""
+negative data); no 5xx, and every status, content type, header and body conforms. The
+workers' resident memory is sampled during the run (from /proc, every 0.2 s, and by the
+service's own watch): no worker ever exceeds the service's memory limit, and no answer comes
+later than its hard timeout plus 10 s (the fleet issue: a fuzz run once drove a worker to
+22.5 GB and one plan past its cap)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpx
 import pytest
 
-from tests.app.conftest import ROOT, LiveServer, report, start_server, stop_server
+from app.core.config import Settings
+from app.services.dispatch import hard_timeout
+from tests.app.conftest import ROOT, LiveServer, _rss, report, start_server, stop_server
 
 CHECKS = (
     "not_a_server_error",
@@ -22,6 +32,13 @@ CHECKS = (
     "negative_data_rejection",
 )
 MAX_EXAMPLES = 8
+WORKER_MEMORY = 1_500_000_000  # bytes
+LIMITS = {
+    "solver_time_limit": 1,
+    "solver_time_limit_max": 2,
+    "currents_max_duration": 20,
+    "task_grace": 20,
+}
 
 
 @pytest.fixture(scope="module")
@@ -31,13 +48,10 @@ def fuzz_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer
         tmp_path_factory.mktemp("fuzz"),
         workers=2,
         queue_size=8,
-        solver_time_limit=1,
-        solver_time_limit_max=2,
-        currents_max_duration=20,
-        task_grace=20,
         max_samples=20_000,
-        access_log=False,
-        log_level="warning",
+        worker_memory=WORKER_MEMORY,
+        access_log=True,
+        **LIMITS,
     )
     yield srv
     stop_server(srv)
@@ -73,7 +87,22 @@ def test_schemathesis_finds_no_server_error_and_no_nonconformance(
         "--suppress-health-check",
         "all",
     ]
-    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=420)
+    peak = [0]
+    done = threading.Event()
+
+    def sample() -> None:
+        while not done.is_set():
+            for pid in fuzz_server.worker_pids():
+                peak[0] = max(peak[0], _rss(pid) * 1024)
+            time.sleep(0.2)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    try:
+        proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=420)
+    finally:
+        done.set()
+        sampler.join(5)
     tail = proc.stdout[-6000:]
     print(tail)
     cases = [ln.strip() for ln in proc.stdout.splitlines() if "generated," in ln]
@@ -81,3 +110,23 @@ def test_schemathesis_finds_no_server_error_and_no_nonconformance(
     assert proc.returncode == 0, tail
     log = fuzz_server.log()
     assert '"level":"error"' not in log, log[-4000:]
+    # bounded: memory and time
+    metrics = httpx.get(fuzz_server.url + "/metrics", timeout=5).text
+    watched = float(
+        next(ln.split()[1] for ln in metrics.splitlines() if ln.startswith("srm_pool_worker_peak"))
+    )
+    assert "srm_pool_worker_memory_kills_total 0.0" in metrics
+    assert peak[0] <= WORKER_MEMORY and watched <= WORKER_MEMORY, (peak[0], watched)
+    cap = hard_timeout(Settings(**LIMITS), LIMITS["solver_time_limit_max"]) + 10.0
+    durations = [
+        float(rec["duration_ms"]) / 1e3
+        for rec in (json.loads(ln) for ln in log.splitlines() if ln.startswith("{"))
+        if "duration_ms" in rec
+    ]
+    assert durations and max(durations) <= cap, max(durations)
+    report(
+        f"fuzz run: worker peak resident {peak[0] / 1e6:.0f} MB sampled from /proc "
+        f"({watched / 1e6:.0f} MB by the service's watch; limit {WORKER_MEMORY / 1e6:.0f} MB), "
+        f"slowest answer {max(durations):.1f} s (cap + 10 s = {cap:.0f} s), "
+        f"{len(durations)} requests"
+    )

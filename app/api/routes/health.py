@@ -21,13 +21,14 @@ async def healthz() -> Response:
     "/readyz",
     operation_id="readyz",
     response_model=Readiness,
-    responses={503: {"model": Readiness, "description": "not ready yet"}},
+    responses={503: {"model": Readiness, "description": "not ready yet, or draining"}},
 )
 async def readyz(rt: RuntimeDep) -> JSONResponse:
-    """Readiness: 200 once a tiny plan has solved in the worker pool and a worker serves."""
+    """Readiness: 200 once a tiny plan has solved in the worker pool and a worker serves;
+    503 while starting and once draining (after SIGTERM)."""
     pool = rt.pool
     body = Readiness(
-        status="ready" if pool.ready else "starting",
+        status="ready" if pool.ready else ("draining" if pool.draining else "starting"),
         workers=pool.size,
         workers_ready=pool.workers_ready,
         busy=pool.busy,

@@ -24,4 +24,5 @@ router = APIRouter(tags=["model"])
 async def inverse_dynamics(body: InverseRequest, rt: RuntimeDep) -> Response:
     """Eq. (14)-(15) along the samples and, given limits, where they are exceeded."""
     task = build_inverse_task(body, rt.settings.max_samples)
-    return await run_task(rt.pool, rt.settings, "inverse", task, rt.settings.solver_time_limit)
+    limit = rt.settings.solver_time_limit
+    return await run_task(rt.pool, rt.settings, "inverse", task, limit, currents=False)

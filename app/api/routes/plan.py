@@ -26,10 +26,10 @@ _DOC = dict(
 
 
 async def _plan(body: PlanRequest, rt: RuntimeDep) -> Response:
-    task = build_plan_task(body)
-    return await run_task(
-        rt.pool, rt.settings, "plan", task, rt.settings.capped_time_limit(body.time_limit)
-    )
+    task = build_plan_task(body, rt.settings.max_plan_intervals, rt.settings.max_samples)
+    limit = rt.settings.capped_time_limit(body.time_limit)
+    currents = task.currents is not None
+    return await run_task(rt.pool, rt.settings, "plan", task, limit, currents=currents)
 
 
 @router.post("/v1/plan", operation_id="plan", **_DOC)  # type: ignore[arg-type]

@@ -25,4 +25,6 @@ async def simulate(body: SimulateRequest, rt: RuntimeDep) -> Response:
     """Integrate the robot's dynamics from an initial state under linearly interpolated motor
     torque samples; optionally simulate the SRM phase currents along it."""
     task = build_simulate_task(body, rt.settings.max_samples)
-    return await run_task(rt.pool, rt.settings, "simulate", task, rt.settings.solver_time_limit)
+    limit = rt.settings.solver_time_limit
+    currents = task.currents is not None
+    return await run_task(rt.pool, rt.settings, "simulate", task, limit, currents=currents)

@@ -26,3 +26,10 @@ async def crash(
 ) -> Response:
     """Make the worker that takes this task die."""
     return await run_task(rt.pool, rt.settings, "crash", how, rt.settings.solver_time_limit)
+
+
+@router.post("/_test/alloc")
+async def alloc(rt: RuntimeDep, mb: float = Query(ge=0.0, le=65536.0)) -> Response:
+    """Make the worker that takes this task hold ``mb`` MB for a second."""
+    limit = rt.settings.solver_time_limit
+    return await run_task(rt.pool, rt.settings, "alloc", mb, limit, currents=False)

@@ -29,4 +29,5 @@ async def track(body: TrackRequest, rt: RuntimeDep) -> Response:
     limit = rt.settings.capped_time_limit(
         body.plan_request.time_limit if body.plan_request is not None else None
     )
-    return await run_task(rt.pool, rt.settings, "track", task, limit)
+    srm = body.simulation.torque_loop == "srm"  # the SRM drives in the loop
+    return await run_task(rt.pool, rt.settings, "track", task, limit, currents=srm)
