@@ -91,7 +91,8 @@ def start_server(tmp: Path, port: int | None = None, **settings: Any) -> LiveSer
     env.update({"HOST": "127.0.0.1", "PORT": str(port)})
     for key, value in settings.items():
         env[f"SRM_{key.upper()}"] = str(value).lower() if isinstance(value, bool) else str(value)
-    log_path = tmp / f"server-{port}.log"
+    life = len(list(tmp.glob(f"server-{port}-*.log")))  # a restart keeps its predecessor's log
+    log_path = tmp / f"server-{port}-{life}.log"
     with log_path.open("wb") as log:
         proc = subprocess.Popen(
             [sys.executable, "-m", "app"],
