@@ -7,6 +7,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 LOCK := requirements-dev.lock
 STAMP := $(VENV)/.installed-from-lock
+# the VDA 5050 schema validators of the npm package vda-5050-lib (tests/app/test_exports.py)
+NODE_DIR := tests/app/vda5050
+NODE_STAMP := $(NODE_DIR)/node_modules/.installed-from-lock
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
@@ -28,7 +31,11 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(VENV)/bin/mypy model planners app tracking
 
-pytest: $(STAMP)
+$(NODE_STAMP): $(NODE_DIR)/package-lock.json
+	cd $(NODE_DIR) && npm ci --no-audit --no-fund
+	touch $@
+
+pytest: $(STAMP) $(NODE_STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 test: lint typecheck pytest

@@ -18,6 +18,7 @@ from fastapi.staticfiles import StaticFiles
 from app.api.openapi import build_openapi
 from app.api.problems import install_handlers
 from app.api.routes import (
+    export,
     health,
     inverse,
     page,
@@ -120,7 +121,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.metrics = Metrics()
     install_handlers(app)
-    for module in (plan, simulate, inverse, track, robot, scenarios, health, page):
+    for module in (plan, export, simulate, inverse, track, robot, scenarios, health, page):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=page.STATIC_DIR), name="static")
     if settings.enable_test_tasks:

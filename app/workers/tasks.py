@@ -31,6 +31,12 @@ def _plan(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[s
     return run_plan(payload, time_limit, config)
 
 
+def _export(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
+    from app.services.exports import run_export
+
+    return run_export(payload, time_limit, config)
+
+
 def _simulate(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
     from app.services.direct import run_simulate
 
@@ -77,6 +83,7 @@ def _crash(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[
 
 TASKS: dict[str, TaskFn] = {
     "plan": _plan,
+    "export": _export,
     "simulate": _simulate,
     "inverse": _inverse,
     "track": _track,

@@ -13,6 +13,8 @@ from app.main import create_app
 from tests.app.conftest import SCENARIOS
 
 OPERATIONS = {
+    ("post", "/v1/plan/export/vda5050"): "export_vda5050",
+    ("post", "/v1/plan/export/ros2"): "export_ros2",
     ("post", "/v1/plan"): "plan",
     ("post", "/plan"): "plan_unversioned",
     ("post", "/v1/simulate"): "simulate",
@@ -52,7 +54,15 @@ def test_operation_ids_are_stable(doc: dict[str, Any]) -> None:
 
 
 def test_errors_are_problems_and_503_has_retry_after(doc: dict[str, Any]) -> None:
-    for path in ("/v1/plan", "/plan", "/v1/simulate", "/v1/inverse-dynamics", "/v1/track"):
+    for path in (
+        "/v1/plan",
+        "/plan",
+        "/v1/plan/export/vda5050",
+        "/v1/plan/export/ros2",
+        "/v1/simulate",
+        "/v1/inverse-dynamics",
+        "/v1/track",
+    ):
         responses = doc["paths"][path]["post"]["responses"]
         assert {"200", "413", "422", "500", "503"} <= set(responses)
         for status in ("413", "422", "500", "503"):

@@ -248,6 +248,21 @@ def test_clicked_plan_matches_the_api(run: PageRun, server: LiveServer, tmp_path
     lines = path.read_text().splitlines()
     assert lines[0].startswith("t,x,y,heading,v,omega")
     assert len(lines) == 1 + len(api.json()["trajectory"]["t"])
+
+    # the exports: a VDA 5050 order with a node per waypoint, the two ROS 2 messages
+    with page.expect_download(timeout=120_000) as info:
+        page.click("#download-vda5050")
+    path = tmp_path / "order.json"
+    info.value.save_as(path)
+    order = json.loads(path.read_text())
+    assert len(order["nodes"]) == 4 and len(order["edges"]) == 3
+    assert all("trajectory" in e for e in order["edges"])
+    with page.expect_download(timeout=120_000) as info:
+        page.click("#download-ros2")
+    path = tmp_path / "ros2.json"
+    info.value.save_as(path)
+    msgs = json.loads(path.read_text())
+    assert len(msgs["path"]["poses"]) == len(msgs["joint_trajectory"]["points"]) > 0
     assert run.unexpected_errors() == []
 
 

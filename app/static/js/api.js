@@ -77,3 +77,13 @@ export function postPlan(body, signal) {
     signal,
   });
 }
+
+/** POST /v1/plan/export/{kind} (kind "vda5050" or "ros2"): the plan in that format. */
+export function postExport(kind, body, signal) {
+  return request(`/v1/plan/export/${kind}`, {
+    method: "POST",
+    headers: { "Content-Type": "application/json" },
+    body: JSON.stringify(body),
+    signal,
+  });
+}

@@ -3,7 +3,7 @@
 // the other modules draw it. `document.body.dataset.state` tells where the page is
 // (loading, idle, busy, done, error), which the end-to-end test waits on.
 
-import { getRobot, getScenarios, postPlan } from "./api.js";
+import { getRobot, getScenarios, postExport, postPlan } from "./api.js";
 import { planCsv, planJson } from "./export.js";
 import { PlanView } from "./planview.js";
 import { Plots } from "./plots.js";
@@ -220,6 +220,23 @@ async function runPlan() {
   }
 }
 
+/** The shown plan's request in another format (docs/exports.md), saved as a file. */
+async function downloadExport(kind, extra) {
+  if (!state.result) return;
+  const { currents: _c, gains: _g, ...plan } = state.result.request;
+  const button = $(`download-${kind}`);
+  button.disabled = true;
+  try {
+    const out = await postExport(kind, { ...plan, ...extra });
+    const body = kind === "vda5050" ? out.order : { path: out.path, joint_trajectory: out.joint_trajectory };
+    download(`plan-${state.name}-${kind}.json`, `${JSON.stringify(body, null, 1)}\n`, "application/json");
+  } catch (err) {
+    showProblem(err, () => downloadExport(kind, extra));
+  } finally {
+    button.disabled = !state.result;
+  }
+}
+
 function showResult() {
   const { response, request, roundTrip } = state.result;
   const half = request.robot?.half_track ?? state.robot?.robot?.parameters?.half_track?.value;
@@ -231,6 +248,8 @@ function showResult() {
   renderTable();
   $("download-json").disabled = false;
   $("download-csv").disabled = false;
+  $("download-vda5050").disabled = false;
+  $("download-ros2").disabled = false;
 }
 
 /** Forget the shown plan (a scenario was loaded). */
@@ -245,6 +264,8 @@ function clearResult() {
   );
   $("download-json").disabled = true;
   $("download-csv").disabled = true;
+  $("download-vda5050").disabled = true;
+  $("download-ros2").disabled = true;
 }
 
 // ---- scenarios ------------------------------------------------------------------------
@@ -319,6 +340,14 @@ function bindControls() {
     if (state.result)
       download(`plan-${state.name}.csv`, planCsv(state.result.response), "text/csv");
   });
+  $("download-vda5050").addEventListener("click", () =>
+    downloadExport("vda5050", {
+      order_id: `plan-${state.name}`,
+      order_update_id: 0,
+      map_id: "map",
+    }),
+  );
+  $("download-ros2").addEventListener("click", () => downloadExport("ros2", {}));
   $("download-request").addEventListener("click", () => {
     const { body } = buildRequest(state.waypoints, state.extras);
     download(
