@@ -44,7 +44,10 @@ class Vda5050ExportRequest(ExportRequest):
     manufacturer: str = Field(default="", max_length=128, description="the AGV's manufacturer")
     serial_number: str = Field(default="", max_length=128, description="the AGV's serial number")
     timestamp: datetime | None = Field(
-        default=None, description="the message's timestamp (ISO 8601); default: now, UTC"
+        default=None,
+        strict=False,  # an ISO 8601 string in the JSON body
+        description="the message's timestamp (ISO 8601, e.g. 2026-12-17T09:30:00Z); default: "
+        "now, UTC",
     )
     nurbs_tolerance: float = Field(
         default=DEFAULT_NURBS_TOLERANCE,

@@ -335,10 +335,11 @@ def test_samples_of_a_plan_are_read_as_the_plan_gives_them() -> None:
 
 
 def test_http_exports(client: httpx.Client) -> None:
-    body = {**_body("square-4m"), **IDS}
+    body = {**_body("square-4m"), **IDS, "timestamp": "2026-12-17T09:30:00Z"}
     r = client.post("/v1/plan/export/vda5050", json=body)
     assert r.status_code == 200, r.text
     data = r.json()
+    assert data["order"]["timestamp"] == "2026-12-17T09:30:00.000Z"
     assert data["plan"]["status"] in ("optimal", "acceptable") and data["plan_full"] is None
     assert _validate_orders([data["order"]])[0]["valid"]
     assert data["fit"]["within_tolerance"]
@@ -360,6 +361,7 @@ def test_http_exports(client: httpx.Client) -> None:
         ({"map_id": None}, "map_id"),
         ({"order_id": ""}, "order_id"),
         ({"currents": True}, "currents"),
+        ({"timestamp": "yesterday"}, "timestamp"),
     ],
 )
 def test_http_vda5050_bad_inputs_name_the_field(
