@@ -7,12 +7,19 @@ draining replica's ``overloaded``) or refused on the other one (``retry-on``,
 replicas). Loopback only; about 3 minutes. Skipped when ``haproxy`` is not installed
 (``.ci/run`` installs it).
 
+Before each SIGTERM the test waits until HAProxy's own stats show the other replica UP, as
+a Kubernetes rollout waits for the new pod to be ready before it stops the next one (without
+the wait, a slow restart left both replicas out of the backend for a moment and HAProxy
+answered 503 itself).
+
 Asserted:
 
 - every request of the stream answered 200: no 5xx, no connection error, no 503 reaching
   the client;
-- every plan in flight at a SIGTERM finished on its replica (its request id answered 200 in
-  that replica's access log after the signal), and the replica exited 0;
+- every plan in flight at a SIGTERM finished on its replica: the replica's log answers 200
+  after its ``draining`` record at least as many plans as that record says were in its pool,
+  those answers reached the clients, anything else it answered after the signal was a 503
+  retried elsewhere; and the replica exited 0;
 - two replicas serve at least ``MIN_RATIO`` (1.5) times the plans per second of one on the
   same stream, measured in alternating rounds (1.85-1.96 measured on this machine when
   idle; the issue asks 1.8; the client, HAProxy and two service processes share the two
@@ -50,6 +57,7 @@ pytestmark = [
 STREAM_SECONDS = 60.0
 THROUGHPUT_SECONDS = 20.0  #: per configuration, in THROUGHPUT_ROUNDS rounds
 THROUGHPUT_ROUNDS = 4
+PRIME_ROUNDS = 2  #: direct solves of each stream scenario per replica before measuring
 MIN_RATIO = 1.5
 CLIENTS = 4
 SCENARIOS = ("square-4m", "straight-10m", "docking", "slalom-10", "stop-and-go")
@@ -71,6 +79,10 @@ defaults
 frontend plans
     bind 127.0.0.1:{port}
     default_backend replicas
+frontend stats
+    bind 127.0.0.1:{stats_port}
+    stats enable
+    stats uri /stats
 backend replicas
     balance leastconn
     option httpchk GET /readyz
@@ -153,16 +165,38 @@ class Stream:
             th.join()
 
 
-def _answered_ids(server: LiveServer) -> dict[str, tuple[int, float]]:
-    """request id -> (status, log time) of the plan requests in a replica's access log."""
-    out: dict[str, tuple[int, float]] = {}
+def _wait_up(stats_url: str, names: list[str], timeout: float = 60.0) -> None:
+    """Wait until HAProxy's stats (CSV) show the servers ``names`` of the backend UP."""
+    deadline = time.monotonic() + timeout
+    while True:
+        status: dict[str, str] = {}
+        try:
+            for row in httpx.get(stats_url, timeout=2).text.splitlines():
+                cols = row.split(",")
+                if len(cols) > 17 and cols[0] == "replicas":
+                    status[cols[1]] = cols[17]
+        except httpx.HTTPError:
+            pass
+        if all(status.get(n, "").startswith("UP") for n in names):
+            return
+        assert time.monotonic() < deadline, f"HAProxy never showed {names} UP: {status}"
+        time.sleep(0.1)
+
+
+def _after_drain(server: LiveServer) -> tuple[int, list[tuple[str, int]]]:
+    """A stopped replica's log read in order: the number of requests in its pool when the
+    drain began (its ``draining`` record) and the (request id, status) of the plan requests
+    it answered after that."""
+    inflight, after, draining = -1, [], False
     for line in server.log().splitlines():
         if not line.startswith("{"):
             continue
         rec = json.loads(line)
-        if rec.get("route") == "/v1/plan" and "status" in rec:
-            out[str(rec.get("request_id"))] = (int(rec["status"]), 0.0)
-    return out
+        if rec.get("msg") == "draining":
+            inflight, draining = int(rec["inflight"]), True
+        elif draining and rec.get("route") == "/v1/plan" and "status" in rec:
+            after.append((str(rec.get("request_id")), int(rec["status"])))
+    return inflight, after
 
 
 def test_rolling_restart_behind_haproxy_loses_nothing(tmp_path: Path) -> None:
@@ -173,7 +207,8 @@ def test_rolling_restart_behind_haproxy_loses_nothing(tmp_path: Path) -> None:
     port = free_port()
     servers = "\n".join(f"    server {r.name} 127.0.0.1:{r.port} check" for r in reps)
     cfg = tmp_path / "haproxy.cfg"
-    cfg.write_text(HAPROXY_CFG.format(port=port, servers=servers))
+    stats_port = free_port()
+    cfg.write_text(HAPROXY_CFG.format(port=port, stats_port=stats_port, servers=servers))
     hap = subprocess.Popen(
         ["haproxy", "-f", str(cfg), "-db"],
         stdout=subprocess.DEVNULL,
@@ -192,7 +227,18 @@ def test_rolling_restart_behind_haproxy_loses_nothing(tmp_path: Path) -> None:
 
         # throughput: one replica alone (directly), then both behind HAProxy
         assert reps[0].server is not None
-        # in alternating rounds, so that a shared host's drift in speed hits both alike
+        # each replica's worker first solves every stream scenario directly: a request its
+        # worker has solved before is warm-started and several times faster, so a replica
+        # meeting the scenarios for the first time during a round would measure its learning
+        primed = 0
+        for rep in reps:
+            assert rep.server is not None
+            with httpx.Client(base_url=rep.server.url, timeout=300) as c:
+                for name in SCENARIOS * PRIME_ROUNDS:
+                    r = c.post("/v1/plan", json={**scenario(name), "currents": False})
+                    assert r.status_code == 200, r.text
+                    primed += 1
+        # then in alternating rounds, so that a shared host's drift in speed hits both alike
         ones: list[Stream] = []
         twos: list[Stream] = []
         for _ in range(THROUGHPUT_ROUNDS):
@@ -202,7 +248,7 @@ def test_rolling_restart_behind_haproxy_loses_nothing(tmp_path: Path) -> None:
             twos[-1].run()
         rate1 = sum(r["status"] == 200 for s in ones for r in s.results) / THROUGHPUT_SECONDS
         rate2 = sum(r["status"] == 200 for s in twos for r in s.results) / THROUGHPUT_SECONDS
-        warm = sum(len(s.results) for s in ones + twos)
+        warm = primed + sum(len(s.results) for s in ones + twos)
 
         # the stream, with a SIGTERM and restart of each replica in turn
         stream = Stream(url, STREAM_SECONDS)
@@ -227,6 +273,10 @@ def test_rolling_restart_behind_haproxy_loses_nothing(tmp_path: Path) -> None:
         exit_codes = []
         for rep, at in zip(reps, (15.0, 35.0), strict=True):
             time.sleep(max(0.0, at - (time.monotonic() - t_begin)))
+            # as a rollout waits for the new pod to be an endpoint before stopping the next
+            # one: every other replica is UP in HAProxy's own view before this one stops
+            others = [r.name for r in reps if r is not rep]
+            _wait_up(f"http://127.0.0.1:{stats_port}/stats;csv", others)
             srv = rep.server
             assert srv is not None
             rep.stopped_at.append(time.monotonic())
@@ -251,15 +301,20 @@ def test_rolling_restart_behind_haproxy_loses_nothing(tmp_path: Path) -> None:
     bad = [r for r in results if r["status"] != 200]
     assert not bad, bad[:5]
     assert exit_codes == [0, 0]
-    # the plans in flight at each SIGTERM finished on the stopped replica
+    # the plans in flight at each SIGTERM finished on the stopped replica: every request in
+    # its pool when the drain began was answered 200 there, and those answers reached the
+    # clients; what it answered 503 after the signal was new work, which HAProxy retried on
+    # the other replica (the client saw 200: ``bad`` is empty)
+    by_id = {r["id"]: r for r in results}
     finished_after = 0
     for rep in reps:
         first = rep.lives[0]
-        answered = _answered_ids(first)
-        t_stop = rep.stopped_at[0]
-        inflight = [r for r in results if r["start"] < t_stop < r["end"] and r["id"] in answered]
-        assert all(answered[r["id"]][0] == 200 for r in inflight)
-        finished_after += len(inflight)
+        inflight, after = _after_drain(first)
+        finished = [rid for rid, status in after if status == 200]
+        assert inflight >= 0 and len(finished) >= inflight, (inflight, after)
+        assert {status for _, status in after} <= {200, 503}, after
+        assert all(by_id[rid]["status"] == 200 for rid in finished if rid in by_id)
+        finished_after += len(finished)
         log = first.log()
         assert '"msg":"drained"' in log and "Traceback" not in log
     assert finished_after >= 1  # the drains had plans to finish
