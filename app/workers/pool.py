@@ -216,11 +216,7 @@ class WorkerPool:
 
     async def wait_idle(self, timeout: float | None = None) -> bool:
         """Wait until no admitted job is left; False on timeout."""
-        try:
-            await asyncio.wait_for(self._idle.wait(), timeout)
-        except TimeoutError:
-            return False
-        return True
+        return await _wait_set(self._idle, timeout)
 
     def pids(self) -> list[int]:
         """Process ids of the live workers."""
@@ -232,11 +228,7 @@ class WorkerPool:
 
     async def wait_ready(self, timeout: float | None = None) -> bool:
         """Wait until the pool is ready; False on timeout."""
-        try:
-            await asyncio.wait_for(self._ready.wait(), timeout)
-        except TimeoutError:
-            return False
-        return True
+        return await _wait_set(self._ready, timeout)
 
     # ---- life cycle -------------------------------------------------------------------
     async def start(self) -> None:
@@ -473,3 +465,12 @@ class WorkerPool:
             proc.join(5.0)
         with contextlib.suppress(ValueError):
             proc.close()
+
+
+async def _wait_set(event: asyncio.Event, timeout: float | None) -> bool:
+    """Wait until ``event`` is set; False when ``timeout`` [s] passes first."""
+    try:
+        await asyncio.wait_for(event.wait(), timeout)
+    except TimeoutError:
+        return False
+    return True

@@ -101,7 +101,6 @@ class Replica:
     lives: list[LiveServer] = field(default_factory=list)
     #: the last /metrics plan counts of each life: {status: count}
     counts: list[dict[str, float]] = field(default_factory=list)
-    stopped_at: list[float] = field(default_factory=list)
 
 
 def _start(rep: Replica) -> None:
@@ -279,7 +278,6 @@ def test_rolling_restart_behind_haproxy_loses_nothing(tmp_path: Path) -> None:
             _wait_up(f"http://127.0.0.1:{stats_port}/stats;csv", others)
             srv = rep.server
             assert srv is not None
-            rep.stopped_at.append(time.monotonic())
             srv.process.send_signal(signal.SIGTERM)
             exit_codes.append(srv.process.wait(120))
             rep.server = None
