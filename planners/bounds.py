@@ -14,7 +14,7 @@ import numpy as np
 from model.dynamics import FloatArray
 from planners.collocation import DEGREE, radau_points
 from planners.guess import PathGuess
-from planners.problem import PlanProblem
+from planners.problem import START_TOLERANCE, PlanProblem
 from planners.transcription import MESH_WEIGHT, MESH_WEIGHT_MIN, PATH_POINTS, Layout
 
 #: the NLP imposes the point limits tightened by this fraction, so that the polynomials
@@ -57,7 +57,20 @@ def nlp_bounds(
     unless ``start`` gives its full state (x, y, psi, V, omega, T_L, T_R) (7,); the last is
     the goal at rest (``end="goal"``), a stop (``"stop"``: V = omega = 0, torques free) or
     the full state ``end`` (7,). With ``use_duration`` the duration is ``duration`` (default
-    the problem's)."""
+    the problem's). A problem's own start state (:attr:`PlanProblem.start`) serves when
+    ``start`` is None.
+
+    A given start state may sit at a limit (a state read off a plan), which the NLP imposes
+    tightened by ``LIMIT_MARGIN``. A time-optimal plan rides its limits, so a state read
+    off one lies on the edge of what can still be driven, and the margin alone would make
+    the rest of the route infeasible from it: with the problem's own moving start the first
+    segment's bounds are the limits themselves (no margin), and the first interval's are
+    widened by :data:`planners.problem.START_TOLERANCE` (as much as the start may exceed
+    them).
+
+    Corridor rows per interval of segment k with lane (left_k, right_k)
+    (:meth:`PlanProblem.lanes`): -right_k <= e x (P - W_k) <= left_k and
+    -c_k <= e . (P - W_k) <= L_k + c_k with c_k = max(left_k, right_k)."""
     lim = problem.limits
     N, S = layout.n_intervals, layout.n_segments
     keep = 1.0 - LIMIT_MARGIN
@@ -91,8 +104,22 @@ def nlp_bounds(
         if k in (0, S) and not free_ends:
             m = ti[int(bp[k]) // DEGREE]
             lbw[m] = ubw[m] = 0.0
+    own = start is None
+    if own:
+        start = problem.start_vector()
     if start is not None:
-        z0 = np.asarray(start, dtype=float)
+        z0 = np.array(start, dtype=float)
+        if own:
+            # the first waypoint's heading in the turn the guess (and the bounds) use
+            z0[2] = lbw[si[0, 2]]
+            widen = _start_widening(layout, keep)
+            pts = np.concatenate([[1.0], np.repeat(widen, DEGREE)])
+            lbw[si[:, 3]] *= pts
+            ubw[si[:, 3]] *= pts
+            lbw[si[:, 4]] *= pts
+            ubw[si[:, 4]] *= pts
+            lbw[ti[1:]] *= widen[:, None]
+            ubw[ti[1:]] *= widen[:, None]
         lbw[si[0]] = ubw[si[0]] = z0[:5]
         lbw[ti[0]] = ubw[ti[0]] = z0[5:7]
     last_pt, last_mesh = int(bp[S]), int(bp[S]) // DEGREE
@@ -117,7 +144,7 @@ def nlp_bounds(
     pts = np.array([[w.x, w.y] for w in problem.waypoints])
     seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     seg = layout.segment_of_interval()
-    cw = _inf(problem.corridor) if use_corridor else math.inf
+    lanes = problem.lanes() if use_corridor else None
     magnitude = {"motor_speed": (W, W), "motor_power": (Pw, Pw), "lateral_acceleration": (alat,)}
     lo_cols: list[FloatArray] = []
     hi_cols: list[FloatArray] = []
@@ -126,14 +153,25 @@ def nlp_bounds(
             lo_cols.append(np.full(N, -bnd))
             hi_cols.append(np.full(N, bnd))
     if "corridor" in layout.families:
-        lo_cols += [np.full(N, -cw), np.full(N, -cw)]
-        hi_cols += [np.full(N, cw), seg_len[seg] + cw]
+        if lanes is None:
+            lanes = np.full((S, 2), np.inf)
+        left, right = lanes[seg, 0], lanes[seg, 1]
+        ends = np.maximum(left, right)
+        lo_cols += [-right, -ends]
+        hi_cols += [left, seg_len[seg] + ends]
     lbg = np.zeros(layout.n_g)
     ubg = np.zeros(layout.n_g)
     if lo_cols:
+        lo, hi = np.column_stack(lo_cols), np.column_stack(hi_cols)
+        if own and start is not None:
+            # the first segment's limit rows untightened (docstring); corridors as they are
+            n_lim = len(lo_cols) - (2 if "corridor" in layout.families else 0)
+            widen = _start_widening(layout, keep)
+            lo[:, :n_lim] *= widen[:, None]
+            hi[:, :n_lim] *= widen[:, None]
         path = layout.rows("path")
-        lbg[path] = np.tile(np.column_stack(lo_cols), (1, PATH_POINTS))
-        ubg[path] = np.tile(np.column_stack(hi_cols), (1, PATH_POINTS))
+        lbg[path] = np.tile(lo, (1, PATH_POINTS))
+        ubg[path] = np.tile(hi, (1, PATH_POINTS))
     # mesh rows: h - H_MIN phi d >= 0, h - H_MAX phi d <= 0
     mesh = layout.rows("mesh")
     lbg[mesh], ubg[mesh] = (0.0, -np.inf), (np.inf, 0.0)
@@ -142,6 +180,15 @@ def nlp_bounds(
     lbg[rate_rows] = (-np.inf, -np.inf, 0.0, 0.0)
     ubg[rate_rows] = (0.0, 0.0, np.inf, np.inf)
     return Bounds(lbw, ubw, lbg, ubg)
+
+
+def _start_widening(layout: Layout, keep: float) -> FloatArray:
+    """Factor on each interval's tightened limits (N,) for a moving start (see
+    :func:`nlp_bounds`): 1 / keep on the first segment (the limits themselves),
+    (1 + START_TOLERANCE) / keep on its first interval, 1 elsewhere."""
+    out = np.where(layout.segment_of_interval() == 0, 1.0 / keep, 1.0)
+    out[0] = (1.0 + START_TOLERANCE) / keep
+    return out
 
 
 def mesh_weight(

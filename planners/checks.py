@@ -100,15 +100,60 @@ def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], 
         scale = problem.limits.speed if problem.limits.speed is not None else 1.0
         backwards = z[:, 3] < -DENSE_TOLERANCE * scale
         bad.update(int(s) for s in np.unique(seg[backwards]))
-    if problem.corridor is not None:
-        pts = np.array([[w.x, w.y] for w in problem.waypoints])
-        d = pts[seg + 1] - pts[seg]
-        e = d / np.linalg.norm(d, axis=1, keepdims=True)
-        rel = z[:, 0:2] - pts[seg]
-        lat = np.abs(e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0])
-        ratios["corridor"] = float(np.max(lat) / problem.corridor)
-        bad.update(int(s) for s in np.unique(seg[lat > problem.corridor * (1 + DENSE_TOLERANCE)]))
+    lanes = problem.lanes()
+    if lanes is not None:
+        used = lane_ratios(problem, z[:, 0:2], seg, lanes)
+        ratios["corridor"] = float(np.max(used))
+        bad.update(int(s) for s in np.unique(seg[used > 1 + DENSE_TOLERANCE]))
     return ratios, bad
+
+
+def lane_excess(problem: PlanProblem, sol: Solution, first: int = 0) -> dict[str, float]:
+    """Where a solution leaves the corridor list of ``problem``: ``corridor[k].left`` (or
+    ``.right``, or ``corridor[k]`` for a symmetric half-width) -> the largest offset [m]
+    to that side on segment k, for every side exceeded on the dense grid (segment numbers
+    counted from the route's waypoint ``first``)."""
+    lanes = problem.lanes()
+    if lanes is None:
+        return {}
+    t = sol.dense_times(4)
+    z, _ = sol.evaluate(t)
+    j = np.clip(np.searchsorted(sol.t_start, t, side="right") - 1, 0, sol.h.size - 1)
+    seg = sol.layout.segment_of_interval()[j]
+    lat = lateral_offsets(problem, z[:, 0:2], seg)
+    out: dict[str, float] = {}
+    entries = problem.corridor if isinstance(problem.corridor, list) else None
+    for k in np.unique(seg):
+        on = seg == k
+        for side, col, offset in (("left", 0, lat[on].max()), ("right", 1, -lat[on].min())):
+            if offset > lanes[k, col] * (1 + DENSE_TOLERANCE):
+                symmetric = entries is None or not hasattr(entries[k], "left")
+                name = f"corridor[{first + k}]" + ("" if symmetric else f".{side}")
+                out[name] = max(out.get(name, 0.0), float(offset))
+    return out
+
+
+def lateral_offsets(problem: PlanProblem, xy: FloatArray, seg: np.ndarray) -> FloatArray:
+    """Signed offset e x (P - W_k) [m] of each point ``xy`` (K, 2) from the line of its
+    segment ``seg`` (K,) (unit direction e from W_k to W_k+1): positive to the left."""
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    d = pts[seg + 1] - pts[seg]
+    e = d / np.linalg.norm(d, axis=1, keepdims=True)
+    rel = xy - pts[seg]
+    out: FloatArray = e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0]
+    return out
+
+
+def lane_ratios(
+    problem: PlanProblem, xy: FloatArray, seg: np.ndarray, lanes: FloatArray
+) -> FloatArray:
+    """Share of its lane each point uses (K,): the offset of :func:`lateral_offsets` over
+    the lane's width on that side (``lanes`` (S, 2) = (left, right) [m]; 0 where a
+    segment has no corridor)."""
+    lat = lateral_offsets(problem, xy, seg)
+    width = np.where(lat >= 0.0, lanes[seg, 0], lanes[seg, 1])
+    out: FloatArray = np.abs(lat) / width
+    return out
 
 
 def sample_times(duration: float, period: float) -> FloatArray:
@@ -129,7 +174,8 @@ def torque_samples(problem: PlanProblem, sol: Solution, t: FloatArray) -> FloatA
     The projection's loads integral T phi_i dt are taken piece by piece between the union of
     the output samples and the mesh points (where T is smooth), by Gauss-Legendre
     quadrature of REFERENCE_GAUSS_POINTS nodes (exact to degree 2 x 2 - 1 = 3; three nodes
-    re-simulated the same to 3 micrometres on the suite)."""
+    re-simulated the same to 3 micrometres on the suite). With a start state
+    (:attr:`PlanProblem.start`) the first sample is its torques."""
     breaks = np.union1d(t, np.concatenate([sol.t_start, [sol.duration]]))
     breaks = breaks[(breaks >= t[0]) & (breaks <= t[-1])]
     x, wx = np.polynomial.legendre.leggauss(REFERENCE_GAUSS_POINTS)
@@ -139,7 +185,13 @@ def torque_samples(problem: PlanProblem, sol: Solution, t: FloatArray) -> FloatA
     z, zdot = sampled(problem, sol, tq)
     loads = quadrature_loads(t, tq, wq, reference_torques(problem, z, zdot))
     bound = problem.limits.motor_torque
-    return np.column_stack([bounded_projection(t, loads[:, c], bound) for c in range(2)])
+    out = np.column_stack([bounded_projection(t, loads[:, c], bound) for c in range(2)])
+    z0 = problem.start_vector()
+    if z0 is not None:
+        # a moving start: the references begin at the torques the motors hold now (the
+        # projection's first sample differs from them by the collocation error at t = 0)
+        out[0] = z0[5:7]
+    return out
 
 
 def drift_contributions(problem: PlanProblem, sol: Solution) -> FloatArray:

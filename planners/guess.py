@@ -11,7 +11,8 @@ parameterisation with constant bounds): the speed cap at each path sample is
     v_cap(s) = min(v_max, sqrt(a_lat / |kappa|), omega_max / |kappa|,
                    W r / (n (1 + l |kappa|)), 0.8 v_torque(kappa)),
 
-with v = 0 at the ends and at stop waypoints. Acceleration is bounded by a fraction of what
+with v = 0 at the ends and at stop waypoints (at the start: the start state's speed, or 0
+when it is not moving forward). Acceleration is bounded by a fraction of what
 the torque limit gives on a straight line, a = 0.6 (2 eta n T_max) / (r m). The guess torques
 come from the inverse dynamics of :mod:`model.dynamics` along the scaled path, clipped to the
 limit.
@@ -153,6 +154,11 @@ def initial_guess(problem: PlanProblem) -> PathGuess:
     caps.append(np.sqrt(0.5 * a_straight / ak))
     v_cap = np.min(np.vstack(caps), axis=0)
     stops = [0, S] + [k for k, w in enumerate(problem.waypoints) if w.stop]
+    start = problem.start
+    if start is not None and start.v > 0.0:
+        # a moving start: the profile leaves the first waypoint at the start's speed
+        stops.remove(0)
+        v_cap[0] = start.v
     v = _speed_profile(s, v_cap, accel, wp_idx[stops])
     dt = 2.0 * np.diff(s) / np.maximum(v[:-1] + v[1:], 1e-6)
     t = np.concatenate([[0.0], np.cumsum(dt)])

@@ -30,7 +30,7 @@ def active_families(problem: PlanProblem, *, use_corridor: bool = True) -> tuple
         "motor_speed": lim.motor_speed is not None,
         "motor_power": lim.motor_power is not None,
         "lateral_acceleration": lim.lateral_acceleration is not None,
-        "corridor": problem.corridor is not None and use_corridor,
+        "corridor": problem.lanes() is not None and use_corridor,
     }
     return tuple(f for f in FAMILIES if present[f])
 
@@ -84,8 +84,9 @@ def interval_need(problem: PlanProblem) -> FloatArray:
     turn = np.abs(np.angle(np.exp(1j * np.diff(ang))))  # at interior waypoints
     need = np.empty(length.size)
     for k in range(length.size):
-        t_in = turn[k - 1] / 2 if k > 0 else 0.0
-        t_out = turn[k] / 2 if k < len(turn) else 0.0
+        # a turn is shared by the segments either side; at a stop each turns on the spot
+        t_in = turn[k - 1] / (1 if problem.waypoints[k].stop else 2) if k > 0 else 0.0
+        t_out = turn[k] / (1 if problem.waypoints[k + 1].stop else 2) if k < len(turn) else 0.0
         if k == 0 and problem.waypoints[0].heading is not None:
             t_in = abs(float(np.angle(np.exp(1j * (ang[0] - problem.waypoints[0].heading)))))
         if k == len(length) - 1 and problem.waypoints[-1].heading is not None:

@@ -10,14 +10,20 @@ import math
 from enum import StrEnum
 from typing import Annotated, Any, Self
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
+from model.dynamics import FloatArray
 from model.params import RobotParams, default_robot
 from model.srm import MotorParams, default_motor
 
 MAX_WAYPOINTS = 200
 MIN_WAYPOINT_SPACING = 0.01  # m: consecutive waypoints closer than this are rejected
 DEFAULT_TORQUE_RAMP_TIME = 0.05  # s: default rate limit ramps 0 -> motor_torque in 50 ms
+#: a start state may exceed a limit by this fraction (a state read off a plan's samples,
+#: which hold the limits to the planner's dense tolerance)
+START_TOLERANCE = 1e-3
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 
@@ -43,6 +49,69 @@ class Waypoint(BaseModel):
         Field(allow_inf_nan=False, ge=-100.0, le=100.0, description="[rad], CCW from +x"),
     ] = None
     stop: bool = False
+
+
+class StartState(BaseModel):
+    """The robot's state at the first waypoint when the plan begins (SI units): forward
+    speed V, yaw rate omega and the two motor torques (motor side of the gear). The plan's
+    first sample is exactly this state at the first waypoint's position and heading, so an
+    on-board controller switches to it without a jump. All zero: at rest (the default)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    v: Annotated[
+        float, Field(allow_inf_nan=False, ge=-100.0, le=100.0, description="forward speed [m/s]")
+    ] = 0.0
+    omega: Annotated[
+        float,
+        Field(allow_inf_nan=False, ge=-100.0, le=100.0, description="yaw rate [rad/s], CCW"),
+    ] = 0.0
+    torque_left: Annotated[
+        float, Field(allow_inf_nan=False, ge=-1e3, le=1e3, description="left motor [N m]")
+    ] = 0.0
+    torque_right: Annotated[
+        float, Field(allow_inf_nan=False, ge=-1e3, le=1e3, description="right motor [N m]")
+    ] = 0.0
+
+    @property
+    def moving(self) -> bool:
+        """Whether V or omega is not zero."""
+        return self.v != 0.0 or self.omega != 0.0
+
+    @property
+    def at_rest(self) -> bool:
+        """Whether every field is zero (the default start)."""
+        return not self.moving and self.torque_left == 0.0 and self.torque_right == 0.0
+
+
+class Lane(BaseModel):
+    """An asymmetric corridor about one directed segment W_k -> W_k+1 (unit direction e):
+    the robot's reference point P stays within ``left`` metres to the left of the segment's
+    line and ``right`` metres to its right, -right <= e x (P - W_k) <= left, and within
+    max(left, right) beyond either end along it."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    left: Annotated[
+        float, Field(ge=1e-3, le=100.0, allow_inf_nan=False, description="[m] to the left")
+    ]
+    right: Annotated[
+        float, Field(ge=1e-3, le=100.0, allow_inf_nan=False, description="[m] to the right")
+    ]
+
+
+#: a corridor half-width [m] (a millimetre at least)
+HalfWidth = Annotated[float, Field(ge=1e-3, le=100.0, allow_inf_nan=False, description="[m]")]
+#: one segment's corridor: a half-width [m], a :class:`Lane`, or None (no corridor there)
+CorridorEntry = HalfWidth | Lane | None
+
+
+def _field_error(
+    loc: tuple[str | int, ...], kind: str, message: str, value: Any
+) -> ValidationError:
+    """A validation error of one field at ``loc`` (named in the answer, e.g. ``start.v``)."""
+    detail = InitErrorDetails(type=PydanticCustomError(kind, message), loc=loc, input=value)
+    return ValidationError.from_exception_data("PlanProblem", [detail])
 
 
 class Limits(BaseModel):
@@ -104,9 +173,12 @@ class PlanProblem(BaseModel):
         float | None, Field(gt=0.0, le=3600.0, allow_inf_nan=False, description="[s]")
     ] = None
     allow_reverse: bool = False
-    corridor: Annotated[
-        float | None, Field(gt=0.0, le=100.0, allow_inf_nan=False, description="[m]")
-    ] = None
+    #: a half-width [m] about every segment, or one entry per segment (:data:`CorridorEntry`)
+    corridor: HalfWidth | Annotated[list[CorridorEntry], Field(max_length=MAX_WAYPOINTS)] | None = (
+        None
+    )
+    #: the state at the first waypoint (None: at rest)
+    start: StartState | None = None
     robot: RobotParams = Field(default_factory=default_robot)
     motor: MotorParams = Field(default_factory=default_motor)
     sample_period: Annotated[float, Field(ge=1e-3, le=1.0, allow_inf_nan=False)] = 0.01
@@ -121,7 +193,110 @@ class PlanProblem(BaseModel):
                 )
         if self.objective is Objective.energy and self.duration is None:
             raise ValueError("objective 'energy' needs a 'duration'")
+        if isinstance(self.corridor, list) and len(self.corridor) != len(self.waypoints) - 1:
+            raise _field_error(
+                ("corridor",),
+                "corridor_length",
+                f"a corridor list needs one entry per segment: {len(self.waypoints) - 1} "
+                f"entries for {len(self.waypoints)} waypoints, not {len(self.corridor)}",
+                self.corridor,
+            )
+        if self.start is not None:
+            self._check_start(self.start)
         return self
+
+    def _check_start(self, start: StartState) -> None:
+        """The start state against the first waypoint and the limits (module docstring)."""
+        first = self.waypoints[0]
+        if start.moving and first.heading is None:
+            raise _field_error(
+                ("waypoints", 0, "heading"),
+                "heading_required",
+                "a start state with v or omega not zero needs the first waypoint's heading",
+                None,
+            )
+        if start.moving and first.stop:
+            name = "v" if start.v != 0.0 else "omega"
+            raise _field_error(
+                ("start", name),
+                "start_not_at_rest",
+                "the first waypoint is a stop but the start state is moving",
+                getattr(start, name),
+            )
+        if start.v < 0.0 and not self.allow_reverse:
+            raise _field_error(
+                ("start", "v"),
+                "start_reverse",
+                f"start.v = {start.v:.6g} m/s is negative but allow_reverse is false",
+                start.v,
+            )
+        for name, value, bound, limit in self._start_values(start):
+            if bound is not None and abs(value) > bound * (1.0 + START_TOLERANCE):
+                raise _field_error(
+                    ("start", name),
+                    "start_outside_limits",
+                    f"the start state's {limit} |{value:.6g}| exceeds limits.{limit} = {bound:.6g}",
+                    getattr(start, name),
+                )
+
+    def _start_values(self, start: StartState) -> list[tuple[str, float, float | None, str]]:
+        """(start field, value, bound, limit name) of every limit a start state must hold."""
+        lim, robot = self.limits, self.robot
+        n, r, half = robot.gear_ratio, robot.wheel_radius, robot.half_track
+        wm_l = n * (start.v - half * start.omega) / r
+        wm_r = n * (start.v + half * start.omega) / r
+        speed_field = "v" if abs(start.v) >= half * abs(start.omega) else "omega"
+        return [
+            ("torque_left", start.torque_left, lim.motor_torque, "motor_torque"),
+            ("torque_right", start.torque_right, lim.motor_torque, "motor_torque"),
+            ("v", start.v, lim.speed, "speed"),
+            ("omega", start.omega, lim.angular_speed, "angular_speed"),
+            (speed_field, max(abs(wm_l), abs(wm_r)), lim.motor_speed, "motor_speed"),
+            ("torque_left", start.torque_left * wm_l, lim.motor_power, "motor_power"),
+            ("torque_right", start.torque_right * wm_r, lim.motor_power, "motor_power"),
+            ("v", start.v * start.omega, lim.lateral_acceleration, "lateral_acceleration"),
+        ]
+
+    def start_vector(self) -> FloatArray | None:
+        """The start state as a collocation state (x, y, psi, V, omega, T_L, T_R) (7,) at
+        the first waypoint (psi: its heading, 0 if none), or None when the plan starts at
+        rest."""
+        s = self.start
+        if s is None or s.at_rest:
+            return None
+        w = self.waypoints[0]
+        psi = w.heading if w.heading is not None else 0.0
+        return np.array([w.x, w.y, psi, s.v, s.omega, s.torque_left, s.torque_right])
+
+    def lanes(self) -> FloatArray | None:
+        """The corridor per segment as (left, right) half-widths [m], shape (S, 2), inf on a
+        segment without one; None when no segment has a corridor."""
+        c = self.corridor
+        if c is None:
+            return None
+        S = len(self.waypoints) - 1
+        if not isinstance(c, list):
+            return np.full((S, 2), float(c))
+        out = np.full((S, 2), np.inf)
+        for k, entry in enumerate(c):
+            if isinstance(entry, Lane):
+                out[k] = (entry.left, entry.right)
+            elif entry is not None:
+                out[k] = float(entry)
+        return None if np.all(np.isinf(out)) else out
+
+    def restricted(self, first: int, last: int) -> PlanProblem:
+        """This problem on waypoints ``first .. last`` (no new validation: its parts are
+        those of a validated problem); the start state only when ``first`` is 0, the
+        corridor list sliced to the span's segments."""
+        if first == 0 and last == len(self.waypoints) - 1:
+            return self
+        update: dict[str, Any] = {"waypoints": list(self.waypoints[first : last + 1])}
+        if isinstance(self.corridor, list):
+            update["corridor"] = list(self.corridor[first:last])
+        if first > 0:
+            update["start"] = None
+        return self.model_copy(update=update)
 
     def resolved(self) -> PlanProblem:
         """This problem with ``limits.motor_envelope`` applied to the numeric limits."""

@@ -32,7 +32,7 @@ family relaxed at a time.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -44,6 +44,7 @@ from planners.checks import (
     drift_contributions,
     drift_tolerance,
     inconsistent_segments,
+    lane_excess,
 )
 from planners.fallback import stop_and_turn
 from planners.guess import PathGuess, initial_guess
@@ -372,14 +373,42 @@ def _diagnose(ctx: _Context, failed: SpanOutcome) -> Diagnosis:
                     f"the minimum time with these limits is {tmin:.4g} s; "
                     f"the requested duration {problem.duration:.4g} s is too short"
                 )
-    if problem.corridor is not None:
-        out = relaxed(use_corridor=False)
+    z0 = problem.start_vector()
+    if z0 is not None and span.first == 0:
+        rest = z0.copy()
+        rest[3:] = 0.0
+        out = relaxed(span=replace(span, start=rest))
         if out.ok:
-            culprits.append("corridor")
-            sugg["corridor"] = (
-                f"feasible without the corridor of {problem.corridor:.4g} m; that plan "
-                "needs a wider corridor or a longer duration"
+            start = problem.start
+            assert start is not None
+            name = "start.v" if start.v != 0.0 else "start.omega"
+            culprits.append(name)
+            sugg[name] = (
+                f"feasible from rest at the first waypoint: the start state (v = "
+                f"{start.v:.4g} m/s, omega = {start.omega:.4g} rad/s) cannot meet the next "
+                "waypoints' stops, headings or corridor within the limits"
             )
+    if problem.lanes() is not None:
+        out = relaxed(use_corridor=False)
+        if out.ok and out.sol is not None:
+            if isinstance(problem.corridor, list):
+                sub = subproblem(problem, span.first, span.last)
+                over = lane_excess(sub, out.sol, first=span.first)
+                names = sorted(over) or ["corridor"]
+                for name in names:
+                    culprits.append(name)
+                    sugg[name] = (
+                        f"feasible without the corridor; that plan goes "
+                        f"{over[name]:.4g} m to this side"
+                        if name in over
+                        else "feasible without the corridor"
+                    )
+            else:
+                culprits.append("corridor")
+                sugg["corridor"] = (
+                    f"feasible without the corridor of {problem.corridor:.4g} m; that plan "
+                    "needs a wider corridor or a longer duration"
+                )
     for scale in (2.0, 4.0):
         out = relaxed(torque_scale=scale)
         if out.ok:
@@ -396,7 +425,7 @@ def _diagnose(ctx: _Context, failed: SpanOutcome) -> Diagnosis:
         )
     else:
         msg = (
-            "infeasible: no single relaxation of duration, corridor or torque restored "
+            "infeasible: no single relaxation of start, duration, corridor or torque restored "
             "feasibility" + where
         )
     return Diagnosis(message=msg, culprits=culprits, suggestions=sugg)
@@ -553,6 +582,9 @@ def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...
     )
     try:
         if cut.reached is None:
+            if problem.start_vector() is not None:
+                # the fallback starts at rest: it cannot begin in a moving start state
+                return failed
             sol = stop_and_turn(problem, duration=problem.duration)
             where = "before it had a first plan; the plan"
         else:

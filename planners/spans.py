@@ -113,11 +113,8 @@ class SpanOutcome:
 
 
 def subproblem(problem: PlanProblem, first: int, last: int) -> PlanProblem:
-    """``problem`` restricted to waypoints ``first .. last`` (no new validation: the
-    waypoints and limits are those of a validated problem)."""
-    if first == 0 and last == len(problem.waypoints) - 1:
-        return problem
-    return problem.model_copy(update={"waypoints": list(problem.waypoints[first : last + 1])})
+    """``problem`` restricted to waypoints ``first .. last`` (:meth:`PlanProblem.restricted`)."""
+    return problem.restricted(first, last)
 
 
 def _solve_once(

@@ -12,10 +12,19 @@ from app.schemas.common import ProblemCode
 _SIZE_ERRORS = frozenset({"too_long"})
 
 
+def _is_union_tag(part: str) -> bool:
+    """Whether a loc part is pydantic's name of a union member (``constrained-float``,
+    ``list[...]``, a model's class name), not a field: the API's fields are snake_case."""
+    return "[" in part or "-" in part or part[:1].isupper()
+
+
 def _loc(raw: Iterable[Any], prefix: Sequence[str | int]) -> list[str | int]:
     loc: list[str | int] = list(prefix)
     for part in raw:
-        loc.append(part if isinstance(part, int) else str(part))
+        if isinstance(part, int):
+            loc.append(part)
+        elif not _is_union_tag(str(part)):
+            loc.append(str(part))
     return loc
 
 

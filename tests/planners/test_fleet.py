@@ -34,6 +34,15 @@ def _long() -> tuple[PlanProblem, PlanResult, TranscriptionCache]:
     return problem, plan(problem, cache=c), c
 
 
+def _long_wall_seconds() -> float:
+    """Wall time [s] of the long route's full plan on a fresh cache, as this machine runs it
+    now (a time limit that must cut it short is a share of this, not a fixed number)."""
+    problem = PlanProblem.from_request(warehouse_route(*LONG))
+    t0 = time.perf_counter()
+    plan(problem, cache=TranscriptionCache())
+    return time.perf_counter() - t0
+
+
 def _check_plan(problem: PlanProblem, res: PlanResult) -> None:
     """A drivable plan: limits on the samples, waypoints passed in order, re-simulation."""
     assert res.status.ok, res.message
@@ -120,7 +129,7 @@ def test_time_limit_during_windows_keeps_what_was_optimised() -> None:
     shorter than stop-and-turn all the way, longer than the full optimisation."""
     problem, full, _ = _long()
     assert full.duration is not None
-    cut = plan(problem, time_limit=1.5, cache=TranscriptionCache())
+    cut = plan(problem, time_limit=0.5 * _long_wall_seconds(), cache=TranscriptionCache())
     _check_plan(problem, cut)
     assert cut.status is PlanStatus.acceptable
     assert "cut the optimisation short at waypoint" in cut.message
