@@ -24,6 +24,8 @@ DEFAULT_TORQUE_RAMP_TIME = 0.05  # s: default rate limit ramps 0 -> motor_torque
 #: a start state may exceed a limit by this fraction (a state read off a plan's samples,
 #: which hold the limits to the planner's dense tolerance)
 START_TOLERANCE = 1e-3
+#: a start speed above -this [m/s] is not reversing (a robot tracked to a stop)
+REVERSE_TOLERANCE = 1e-3
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 
@@ -223,7 +225,7 @@ class PlanProblem(BaseModel):
                 "the first waypoint is a stop but the start state is moving",
                 getattr(start, name),
             )
-        if start.v < 0.0 and not self.allow_reverse:
+        if start.v < -REVERSE_TOLERANCE and not self.allow_reverse:
             raise _field_error(
                 ("start", "v"),
                 "start_reverse",

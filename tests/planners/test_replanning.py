@@ -10,6 +10,7 @@ and its first 0.5 s must follow the original path (within 5 mm).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from functools import cache
 from typing import Any
 
@@ -19,6 +20,7 @@ from pydantic import ValidationError
 
 from planners import PlanProblem, PlanResult, PlanStatus, plan
 from planners.problem import START_TOLERANCE
+from planners.replan import RobotState, replan_body
 from tests.planners.helpers import scenario_names, scenario_request
 
 DURATION_TOLERANCE = 5e-3  #: relative, new plan vs the original's remaining time
@@ -65,40 +67,19 @@ def _times(res: PlanResult, period: float) -> dict[str, float]:
     }
 
 
-def _state_at(res: PlanResult, t: float) -> dict[str, float]:
-    tr, tq = res.trajectory, res.torques
-    assert tr is not None and tq is not None
-    cols = {"x": tr.x, "y": tr.y, "heading": tr.heading, "v": tr.v, "omega": tr.omega}
-    out = {k: float(np.interp(t, tr.t, c)) for k, c in cols.items()}
-    out["torque_left"] = float(np.interp(t, tq.t, tq.left))
-    out["torque_right"] = float(np.interp(t, tq.t, tq.right))
-    return out
-
-
 def replan_request(
     problem: PlanProblem, res: PlanResult, t: float, speed_factor: float = 1.0
 ) -> dict[str, Any]:
-    """The request that replans the rest of ``res`` from its state at ``t``: the current
-    position (with its heading) as the first waypoint, the waypoints not yet reached after
-    it (one closer than 1 cm to the position dropped), the start state's speeds (scaled by
-    ``speed_factor``) and torques, the corridor entries of the segments left."""
-    assert res.waypoint_times is not None
-    s = _state_at(res, t)
+    """The request that replans the rest of ``res`` from its state at ``t`` read off its
+    returned samples (:func:`planners.replan.replan_body`), the speeds scaled by
+    ``speed_factor``."""
+    tr, tq = res.trajectory, res.torques
+    assert tr is not None and tq is not None and res.waypoint_times is not None
+    states = np.column_stack([tr.x, tr.y, tr.heading, tr.v, tr.omega])
+    state = RobotState.at(t, tr.t, states, tq.t, np.column_stack([tq.left, tq.right]))
+    state = replace(state, v=state.v * speed_factor, omega=state.omega * speed_factor)
     body = problem.model_dump(mode="json", exclude={"robot", "motor", "start"})
-    nxt = int(np.searchsorted(np.asarray(res.waypoint_times), t, side="right"))
-    rest = body["waypoints"][nxt:]
-    if math.hypot(rest[0]["x"] - s["x"], rest[0]["y"] - s["y"]) < 0.011 and len(rest) > 1:
-        rest = rest[1:]
-    body["waypoints"] = [{"x": s["x"], "y": s["y"], "heading": s["heading"]}, *rest]
-    if isinstance(body.get("corridor"), list):
-        body["corridor"] = body["corridor"][-(len(body["waypoints"]) - 1) :]
-    body["start"] = {
-        "v": s["v"] * speed_factor,
-        "omega": s["omega"] * speed_factor,
-        "torque_left": s["torque_left"],
-        "torque_right": s["torque_right"],
-    }
-    return body
+    return replan_body(body, res.waypoint_times, t, state)
 
 
 CASES = [
@@ -184,6 +165,7 @@ def _route(**start: float) -> dict[str, Any]:
     ("start", "loc"),
     [
         ({"v": -0.5}, ("start", "v")),  # reversing without allow_reverse
+        ({"v": -0.002}, ("start", "v")),
         ({"v": 1.5 * (1 + 2 * START_TOLERANCE)}, ("start", "v")),  # over limits.speed
         ({"omega": 2.5}, ("start", "omega")),  # over limits.angular_speed
         ({"torque_left": 0.61}, ("start", "torque_left")),  # over limits.motor_torque
