@@ -4,6 +4,9 @@
 #   docker build -t srm-trajectory .
 #   docker run --rm -p 8000:8000 -e SRM_WORKERS=2 srm-trajectory
 #
+# The example robot and motor profiles of examples/profiles/ are served (SRM_PROFILES_DIR);
+# mount a directory of your own there, or point SRM_PROFILES_DIR elsewhere.
+#
 # BASE_IMAGE must be Debian bookworm (its python3 is 3.11, the version the lock targets).
 ARG BASE_IMAGE=debian:bookworm-slim
 
@@ -43,6 +46,7 @@ ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     NUMBA_CACHE_DIR=/tmp/numba-cache \
+    SRM_PROFILES_DIR=/srv/examples/profiles \
     HOST=0.0.0.0 \
     PORT=8000
 USER 10001:10001

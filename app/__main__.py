@@ -1,7 +1,9 @@
 """``python -m app``: one uvicorn process (with the worker pool inside) on HOST:PORT.
 
 The process drains on SIGTERM (:mod:`app.core.server`): it finishes the requests it has
-admitted, answers new ones 503 and exits 0.
+admitted, answers new ones 503 and exits 0. A bad robot and motor profile file
+(``SRM_PROFILES_DIR``) stops the start: one line on stderr naming the file and the field,
+exit status 3.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from app.core.logging import uvicorn_log_config
 from app.core.server import DrainingServer
 from app.main import create_app
 from app.services.dispatch import hard_timeout
+from app.services.profiles import ProfileError
 
 STARTUP_FAILURE = 3
 
@@ -22,7 +25,11 @@ STARTUP_FAILURE = 3
 def main() -> None:
     """Serve the app with the settings of the environment."""
     settings = get_settings()
-    app = create_app(settings)
+    try:
+        app = create_app(settings)
+    except ProfileError as exc:
+        print(f"srm-trajectory: not started: {exc}", file=sys.stderr)
+        sys.exit(STARTUP_FAILURE)
     config = uvicorn.Config(
         app,
         host=settings.host,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import gc
+import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -23,6 +24,7 @@ from app.api.routes import (
     inverse,
     page,
     plan,
+    profiles,
     robot,
     scenarios,
     simulate,
@@ -33,9 +35,12 @@ from app.core.config import Settings, get_settings
 from app.core.logging import configure_logging
 from app.core.metrics import Metrics
 from app.core.middleware import RequestContextMiddleware
+from app.services.profiles import load_profiles
 from app.services.robot import robot_info
 from app.workers.pool import WorkerPool
 from app.workers.protocol import Outcome, Task, WorkerConfig
+
+log = logging.getLogger("app.main")
 
 TITLE = "srm-trajectory"
 VERSION = "1.0.0"
@@ -107,9 +112,13 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
-    """The service application (its worker pool starts with the lifespan)."""
+    """The service application (its worker pool starts with the lifespan). The robot and
+    motor profiles of ``settings.profiles_dir`` are loaded and validated here: a bad file
+    raises :class:`app.services.profiles.ProfileError` (naming the file and the field)."""
     settings = settings or get_settings()
     configure_logging(settings.log_level)
+    loaded = load_profiles(settings.profiles_dir)
+    log.info("profiles loaded", extra={"profiles": list(loaded), "dir": str(settings.profiles_dir)})
     app = FastAPI(
         title=TITLE,
         version=VERSION,
@@ -120,8 +129,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.metrics = Metrics()
+    app.state.profiles = loaded
     install_handlers(app)
-    for module in (plan, export, simulate, inverse, track, robot, scenarios, health, page):
+    routers = (plan, export, simulate, inverse, track, robot, profiles, scenarios, health, page)
+    for module in routers:
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=page.STATIC_DIR), name="static")
     if settings.enable_test_tasks:

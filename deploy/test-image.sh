@@ -160,5 +160,10 @@ assert plan["currents"] and plan["currents"]["phases"] == 4
 print(f"[image-test] POST /plan: {plan['status']}, duration {plan['duration']:.3f} s, "
       f"{len(plan['trajectory']['t'])} samples, currents of {plan['currents']['phases']} phases",
       file=sys.stderr)
+# the image ships the example profiles (SRM_PROFILES_DIR)
+with urllib.request.urlopen(f"{url}/v1/profiles", timeout=30) as r:
+    names = [p["name"] for p in json.load(r)["profiles"]]
+assert names == ["default", "compact-amr", "heavy-cart"], names
+print(f"[image-test] GET /v1/profiles: {', '.join(names)}", file=sys.stderr)
 PY
-log "PASS: the image builds, runs as a non-root user and serves /healthz, /readyz and /plan"
+log "PASS: the image builds, runs as a non-root user and serves /healthz, /readyz, /plan and /v1/profiles"

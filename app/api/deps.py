@@ -1,4 +1,4 @@
-"""Dependencies of the routes: the running service's settings, pool and metrics."""
+"""Dependencies of the routes: the running service's settings, pool, metrics and profiles."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from fastapi import Depends, Request
 
 from app.core.config import Settings
 from app.core.metrics import Metrics
+from app.services.profiles import ProfileRegistry
 from app.workers.pool import WorkerPool
 
 
@@ -28,3 +29,12 @@ def get_runtime(request: Request) -> Runtime:
 
 
 RuntimeDep = Annotated[Runtime, Depends(get_runtime)]
+
+
+def get_profiles(request: Request) -> ProfileRegistry:
+    """The robot and motor profiles the app loaded at start-up (``SRM_PROFILES_DIR``)."""
+    profiles: ProfileRegistry = request.app.state.profiles
+    return profiles
+
+
+ProfilesDep = Annotated[ProfileRegistry, Depends(get_profiles)]

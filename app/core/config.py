@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import os
 from functools import lru_cache
-from typing import Literal, Self
+from pathlib import Path
+from typing import Any, Literal, Self
 
-from pydantic import AliasChoices, Field, model_validator
+from pydantic import AliasChoices, Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -127,6 +128,17 @@ class Settings(BaseSettings):
         description="mount /_test routes (crash and sleep tasks) for the fault tests; never "
         "enable in production",
     )
+    profiles_dir: Path | None = Field(
+        default=None,
+        description="directory of named robot and motor profiles (<name>.json each, see "
+        "docs/service.md), validated at start-up: a bad file stops the service; unset or "
+        "empty: only the built-in profile 'default'",
+    )
+
+    @field_validator("profiles_dir", mode="before")
+    @classmethod
+    def _empty_is_none(cls, v: Any) -> Any:
+        return None if isinstance(v, str) and not v.strip() else v
 
     @model_validator(mode="after")
     def _check(self) -> Self:

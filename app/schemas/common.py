@@ -109,6 +109,9 @@ class Problem(ResponseModel):
     )
     limit: int | None = Field(default=None, description="too_large: the limit exceeded")
     retry_after: int | None = Field(default=None, description="overloaded: seconds to wait")
+    profiles: list[str] | None = Field(
+        default=None, description="validation_error of an unknown profile: the known names"
+    )
 
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"

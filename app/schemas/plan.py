@@ -16,8 +16,8 @@ from app.schemas.common import (
     ResponseModel,
 )
 from app.schemas.gains import GainsOptions, PlanGains
-from app.schemas.robot import RobotOverride
-from planners.problem import MAX_WAYPOINTS
+from app.schemas.robot import MotorOverride, ProfileName, RobotOverride
+from planners.problem import MAX_WAYPOINTS, CorridorEntry, HalfWidth, StartState
 
 DEFAULT_CURRENTS_PERIOD = 0.01  #: default output bucket of the phase currents [s]
 DEFAULT_CURRENTS_BUCKETS = 4000  #: default cap on buckets per phase
@@ -40,10 +40,16 @@ class WaypointIn(RequestModel):
 
 class LimitsIn(RequestModel):
     """Limits per motor (motor side of the gear) and of the platform; only motor_torque is
-    required, a limit left out is not imposed."""
+    required (here or in the profile's limits), a limit left out is not imposed. With a
+    ``profile``, the fields given here replace the profile's default limits one by one (an
+    explicit null removes the profile's limit)."""
 
-    motor_torque: float = Field(
-        ge=1e-4, le=1e3, allow_inf_nan=False, description="|T_i| <= motor_torque [N m]"
+    motor_torque: float | None = Field(
+        default=None,
+        ge=1e-4,
+        le=1e3,
+        allow_inf_nan=False,
+        description="|T_i| <= motor_torque [N m]; required unless the profile gives it",
     )
     motor_torque_rate: float | None = Field(
         default=None,
@@ -112,7 +118,10 @@ class PlanRequest(RequestModel):
     waypoints: Annotated[
         list[WaypointIn], Field(min_length=2, max_length=MAX_WAYPOINTS, description="in order")
     ]
-    limits: LimitsIn
+    limits: LimitsIn = Field(
+        default_factory=LimitsIn,
+        description="the limits; with a profile, its default limits field by field",
+    )
     objective: Literal["time", "energy"] = Field(
         default="time",
         description="time: minimise the duration; energy: minimise the integral of "
@@ -126,15 +135,34 @@ class PlanRequest(RequestModel):
         description="fixed duration [s] (required by objective energy)",
     )
     allow_reverse: bool = Field(default=False, description="allow v < 0")
-    corridor: float | None = Field(
+    corridor: HalfWidth | Annotated[list[CorridorEntry], Field(max_length=MAX_WAYPOINTS)] | None = (
+        Field(
+            default=None,
+            description="the lanes the robot's reference point stays in: a half-width about "
+            "every straight segment [m], or a list with one entry per segment, each a "
+            "half-width [m], {left, right} (metres to each side of the directed segment) or "
+            "null (no corridor on that segment)",
+        )
+    )
+    start: StartState | None = Field(
         default=None,
-        ge=1e-3,
-        le=100.0,
-        allow_inf_nan=False,
-        description="half-width of the corridor about each straight segment [m]",
+        description="the robot's state at the first waypoint (default: at rest), e.g. read "
+        "off a plan being driven or from the robot, to replan without a jump; with v or "
+        "omega not zero the first waypoint's heading is required",
     )
     robot: RobotOverride | None = Field(
         default=None, description="partial override of the default robot (GET /v1/robot)"
+    )
+    motor: MotorOverride | None = Field(
+        default=None,
+        description="partial override of the default SRM motor (GET /v1/robot, or the "
+        "profile's): the phase currents, the torque-speed envelope and "
+        "limits.motor_envelope use it",
+    )
+    profile: ProfileName | None = Field(
+        default=None,
+        description="a named robot and motor profile with default limits (GET /v1/profiles); "
+        "the request's robot, motor and limits fields replace the profile's one by one",
     )
     sample_period: float = Field(
         default=0.01, ge=1e-3, le=1.0, allow_inf_nan=False, description="output period [s]"

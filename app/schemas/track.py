@@ -9,13 +9,13 @@ perturbation, ``controller`` and ``simulation`` options. Out: ``closed_loop`` an
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from app.schemas.common import MAX_ARRAY, Floats, PairColumns, RequestModel, ResponseModel
 from app.schemas.gains import ControllerIn
-from app.schemas.plan import PlanRequest
+from app.schemas.plan import PlanRequest, PlanResponse
 from app.schemas.robot import RobotOverride
 
 _Column = Annotated[
@@ -168,6 +168,15 @@ class TrackRequest(RequestModel):
     controller: ControllerIn = Field(default_factory=ControllerIn)
     simulation: SimulationIn = Field(default_factory=SimulationIn)
     gains: bool = Field(default=False, description="also return the feedback gains")
+    replan_at: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=1e6,
+        allow_inf_nan=False,
+        description="also replan the rest of the plan_request's route from the closed-loop "
+        "(tracked) state at this time of the run [s]: the answer's replan holds that "
+        "state, the POST /v1/plan body that plans from it, and its plan",
+    )
 
     @model_validator(mode="after")
     def _one_source(self) -> TrackRequest:
@@ -179,6 +188,8 @@ class TrackRequest(RequestModel):
             self.robot is not None or self.motor_torque is not None
         ):
             raise ValueError("with plan_request, robot and motor_torque come from it")
+        if self.replan_at is not None and self.plan_request is None:
+            raise ValueError("replan_at needs a plan_request (its route is replanned)")
         return self
 
 
@@ -242,6 +253,38 @@ class TrackTimingOut(ResponseModel):
     gains_seconds: float = Field(description="linearisation and Riccati recursion [s]")
     closed_loop_seconds: float = Field(description="[s]")
     open_loop_seconds: float = Field(description="[s]")
+    replan_seconds: float = Field(default=0.0, description="replan_at's plan (0 if none) [s]")
+
+
+class TrackedStateOut(ResponseModel):
+    """The closed-loop robot's state at one time of the run (SI units)."""
+
+    t: float = Field(description="run time [s]")
+    plan_time: float = Field(description="the reference plan time tau there [s]")
+    x: float = Field(description="[m]")
+    y: float = Field(description="[m]")
+    heading: float = Field(description="[rad]")
+    v: float = Field(description="[m/s]")
+    omega: float = Field(description="[rad/s]")
+    torque_left: float = Field(description="applied motor torque [N m]")
+    torque_right: float = Field(description="applied motor torque [N m]")
+
+
+class ReplanOut(ResponseModel):
+    """The rest of the route replanned from the tracked state (``replan_at``)."""
+
+    state: TrackedStateOut
+    request: dict[str, Any] = Field(
+        description="the POST /v1/plan body that replans from the state (its first waypoint "
+        "the tracked position and heading, the waypoints not yet reached, start = the "
+        "tracked speeds and torques, currents false)"
+    )
+    plan: PlanResponse | None = Field(description="its plan; null when there is none")
+    problem: dict[str, Any] | None = Field(
+        description="when there is no plan: the problem document POST /v1/plan answers for "
+        "the request (a validation error naming the start field, or infeasible with its "
+        "diagnosis)"
+    )
 
 
 class TrackResponse(ResponseModel):
@@ -254,6 +297,9 @@ class TrackResponse(ResponseModel):
     open_loop: RunOut
     gains: GainsOut | None = Field(description="null unless the request asked for gains")
     timing: TrackTimingOut
+    replan: ReplanOut | None = Field(
+        default=None, description="null unless the request asked for replan_at"
+    )
     warnings: list[str]
 
 

@@ -64,6 +64,11 @@ def motor_profile_data() -> dict[str, Any]:
 
 def motor_name() -> str:
     """Name of the default motor profile."""
+    return default_motor_name()
+
+
+def default_motor_name() -> str:
+    """Name of the default motor (``model/data/default_motor.json``)."""
     return str(motor_profile_data().get("name", "default"))
 
 
@@ -105,6 +110,7 @@ def simulate_currents(
     max_duration: float,
     max_buckets: int,
     parallel: bool = False,
+    motor_name: str | None = None,
 ) -> tuple[dict[str, Any] | None, list[str]]:
     """Phase currents of both drives along the references, shaped for the API.
 
@@ -117,6 +123,7 @@ def simulate_currents(
         max_duration: longest run simulated [s]; longer ones are skipped with a warning.
         max_buckets: the server's cap on buckets per phase.
         parallel: simulate the two motors in two threads.
+        motor_name: the name reported in ``motor`` (default: the default motor's name).
 
     Returns:
         (the ``currents`` object or None, warnings).
@@ -153,7 +160,7 @@ def simulate_currents(
     )
     ripple = np.asarray(res.torque_ripple, dtype=float)
     out: dict[str, Any] = {
-        "motor": motor_name(),
+        "motor": motor_name or default_motor_name(),
         "phases": int(np.asarray(res.phase_current_mean).shape[1]),
         "output_period": scalar(res.output_period),
         "step": scalar(res.step),

@@ -14,6 +14,7 @@ from app.schemas.export import ExportRequest, Ros2ExportRequest, Vda5050ExportRe
 from app.schemas.plan import PlanRequest
 from app.services import ros2, vda5050
 from app.services.planning import PlanTask, build_plan_task, run_plan
+from app.services.profiles import ProfileRegistry
 from app.workers.protocol import WorkerConfig
 
 
@@ -32,11 +33,16 @@ def plan_request_of(request: ExportRequest) -> PlanRequest:
     )
 
 
-def build_export_task(request: ExportRequest, max_intervals: int, max_samples: int) -> ExportTask:
-    """The export's task, checked and bounded like a plan's (service process)."""
-    return ExportTask(
-        build_plan_task(plan_request_of(request), max_intervals, max_samples), request
-    )
+def build_export_task(
+    request: ExportRequest,
+    max_intervals: int,
+    max_samples: int,
+    profiles: ProfileRegistry | None = None,
+) -> ExportTask:
+    """The export's task, checked and bounded like a plan's, with its profile (service
+    process)."""
+    plan_task = build_plan_task(plan_request_of(request), max_intervals, max_samples, profiles)
+    return ExportTask(plan_task, request)
 
 
 @dataclass(frozen=True)

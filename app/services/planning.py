@@ -7,7 +7,6 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from functools import cache
 from typing import Any
 
 import numpy as np
@@ -20,9 +19,9 @@ from app.schemas.plan import CurrentsOptions, PlanRequest
 from app.services import currents as srm
 from app.services.columns import col, scalar
 from app.services.gains import check_gains_size, plan_gains
+from app.services.profiles import ProfileRegistry, resolve
 from app.services.validation import validation_problem
 from app.workers.protocol import WorkerConfig
-from model.srm import MotorParams, default_motor
 from planners import PlanProblem, PlanResult, PlanStatus, plan
 from planners.checks import path_length
 from planners.mesh import mesh_intervals
@@ -37,10 +36,12 @@ DEFAULT_MAX_SAMPLES = 200_000
 @dataclass(frozen=True)
 class PlanTask:
     """What a worker needs for one plan (picklable): the validated request and the planner's
-    problem of it (built and checked in the service process, before the queue)."""
+    problem of it (built and checked in the service process, before the queue, with the
+    request's profile applied), and the name of its motor (``currents.motor``)."""
 
     request: PlanRequest
     problem: PlanProblem
+    motor_name: str = ""
 
     @property
     def currents(self) -> CurrentsOptions | None:
@@ -63,17 +64,20 @@ def build_plan_task(
     request: PlanRequest,
     max_intervals: int = DEFAULT_MAX_PLAN_INTERVALS,
     max_samples: int = DEFAULT_MAX_SAMPLES,
+    profiles: ProfileRegistry | None = None,
 ) -> PlanTask:
-    """The task of a schema-valid request, in the service process before the queue: the
-    planner's cross-field checks (a 422 at once, e.g. waypoints closer than 1 cm, even when
-    every worker is busy) and the bounds on its work (a 413 at once: the planner's mesh over
-    ``max_intervals`` intervals names ``waypoints``; a plan that cannot take fewer than
-    ``max_samples`` samples names ``sample_period``; gains too large for a fixed duration)."""
+    """The task of a schema-valid request, in the service process before the queue: its
+    profile (of ``profiles``, default the built-in one alone) with its robot, motor and
+    limits overrides, the planner's cross-field checks (a 422 at once, e.g. waypoints closer
+    than 1 cm or an unknown profile, even when every worker is busy) and the bounds on its
+    work (a 413 at once: the planner's mesh over ``max_intervals`` intervals names
+    ``waypoints``; a plan that cannot take fewer than ``max_samples`` samples names
+    ``sample_period``; gains too large for a fixed duration)."""
     if request.gains is not None and request.duration is not None:
         check_gains_size(request.duration, request.gains.controller.rate)
-    problem = plan_problem(request)
+    problem, motor_name = resolved_problem(request, profiles)
     check_plan_size(problem, max_intervals, max_samples)
-    return PlanTask(request=request, problem=problem)
+    return PlanTask(request=request, problem=problem, motor_name=motor_name)
 
 
 def check_plan_size(problem: PlanProblem, max_intervals: int, max_samples: int) -> None:
@@ -106,21 +110,70 @@ def check_plan_size(problem: PlanProblem, max_intervals: int, max_samples: int) 
         )
 
 
-@cache
-def _default_motor() -> MotorParams:
-    # validated once per process: its commutation check costs about a millisecond
-    return default_motor()
+#: request fields that are not the planner's, or that :func:`resolve` turns into its own
+_NOT_PLANNER = frozenset({"currents", "gains", "time_limit", "profile", "robot", "motor", "limits"})
 
 
-def plan_problem(request: PlanRequest) -> PlanProblem:
-    """The planner's problem of a request (a 422 problem for the planner's cross-field
-    checks, e.g. waypoints closer than 1 cm)."""
-    body = request.model_dump(exclude={"currents", "gains", "time_limit"}, exclude_none=True)
-    body["motor"] = _default_motor()
+def resolved_problem(
+    request: PlanRequest,
+    profiles: ProfileRegistry | None = None,
+    loc: tuple[str, ...] = (),
+) -> tuple[PlanProblem, str]:
+    """The planner's problem of a request with its profile and overrides applied, and the
+    name of its motor (a 422 problem for an unknown profile, an invalid robot or motor, a
+    missing motor_torque and the planner's cross-field checks, e.g. waypoints closer than
+    1 cm; ``loc``: where the request sits in the body, e.g. ``("plan_request",)``)."""
+    found = resolve(request, profiles, ("body", *loc))
+    body = request.model_dump(exclude=set(_NOT_PLANNER), exclude_none=True)
+    body["limits"] = found.limits
+    body["motor"] = found.motor
     try:
-        return PlanProblem.from_request(body)
+        problem = PlanProblem.from_request(body, robot=found.robot)
     except ValidationError as exc:
-        raise validation_problem(exc.errors(), prefix=()) from None
+        raise validation_problem(exc.errors(), prefix=loc) from None
+    return problem, found.motor_name
+
+
+def plan_problem(request: PlanRequest, profiles: ProfileRegistry | None = None) -> PlanProblem:
+    """The planner's problem of a request (see :func:`resolved_problem`)."""
+    return resolved_problem(request, profiles)[0]
+
+
+#: the smallest envelope limits a plan can use (the lower bounds of LimitsIn)
+_ENVELOPE_FLOORS = {"motor_torque": 1e-4, "motor_power": 1e-3, "motor_speed": 1e-3}
+
+
+def check_envelope(problem: PlanProblem, loc: tuple[str, ...] = ()) -> None:
+    """With ``limits.motor_envelope``, a 422 ``validation_error`` naming ``motor`` and
+    ``limits.motor_envelope`` when the motor's torque-speed envelope at its bus voltage
+    leaves a limit below the smallest a plan can use (a motor override that cannot drive,
+    e.g. too little bus voltage for its winding resistance). Computes the envelope (memoised
+    per motor; 2-7 s for a motor other than the default) so call it in the worker; ``loc``:
+    where the request sits in the body)."""
+    if not problem.limits.motor_envelope:
+        return
+    from planners.envelope import envelope_limits
+
+    env = envelope_limits(problem.motor)
+    weak = [
+        f"{name} {getattr(env, name):.3g} (at least {floor:g} needed)"
+        for name, floor in _ENVELOPE_FLOORS.items()
+        if not getattr(env, name) >= floor
+    ]
+    if not weak:
+        return
+    message = (
+        "the motor's torque-speed envelope at its bus voltage leaves no usable limit: "
+        + ", ".join(weak)
+        + "; check the motor (bus_voltage, phase_resistance, current_limit) or drop "
+        "limits.motor_envelope"
+    )
+    fields = [".".join((*loc, name)) for name in ("motor", "limits.motor_envelope")]
+    errors = [
+        {"field": f, "loc": ["body", *f.split(".")], "message": message, "type": "value_error"}
+        for f in fields
+    ]
+    raise ProblemError(ProblemCode.validation_error, 422, message, errors=errors)
 
 
 def _failure(result: PlanResult, time_limit: float) -> ProblemError:
@@ -188,6 +241,7 @@ def run_plan(
     """Solve (in a worker): the response body and statistics, or raise a problem."""
     t0 = time.perf_counter()
     problem = task.problem
+    check_envelope(problem)
     try:
         result = plan(problem, time_limit=time_limit)
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
@@ -239,6 +293,7 @@ def run_plan(
             max_duration=config.currents_max_duration,
             max_buckets=config.currents_max_buckets,
             parallel=config.currents_parallel,
+            motor_name=task.motor_name or None,
         )
     currents_seconds = time.perf_counter() - t1
     body: dict[str, Any] = {

@@ -33,7 +33,9 @@ def unit_of(description: str) -> str:
     return found[-1] if found else ""
 
 
-def _flatten(model: BaseModel, prefix: str = "") -> dict[str, dict[str, Any]]:
+def flatten(model: BaseModel, prefix: str = "") -> dict[str, dict[str, Any]]:
+    """A model's fields as ``{name: {value, unit, description}}`` (nested models' fields
+    joined with '.'; the unit is the ``[unit]`` of the field's description)."""
     out: dict[str, dict[str, Any]] = {}
     fields = type(model).model_fields
     for name, info in fields.items():
@@ -41,7 +43,7 @@ def _flatten(model: BaseModel, prefix: str = "") -> dict[str, dict[str, Any]]:
         key = f"{prefix}{name}"
         description = info.description or name
         if isinstance(value, BaseModel):
-            out.update(_flatten(value, f"{key}."))
+            out.update(flatten(value, f"{key}."))
         elif isinstance(value, tuple | list):
             out[key] = {
                 "value": [float(v) for v in value],
@@ -90,7 +92,7 @@ def robot_info() -> dict[str, Any]:
         "robot": {
             "name": str(data.get("name", "default")),
             "description": str(data.get("description", "")),
-            "parameters": _flatten(robot),
+            "parameters": flatten(robot),
             "derived": {
                 k: {"value": float(getattr(robot, k)), "unit": u, "description": d}
                 for k, (u, d) in _DERIVED.items()
@@ -105,11 +107,11 @@ def robot_info() -> dict[str, Any]:
         info["motor"] = {
             "name": str(mdata.get("name", "default")),
             "description": str(mdata.get("description", "")),
-            "parameters": _flatten(motor),
+            "parameters": flatten(motor),
             "derived": {},
             "provenance": _strings(mdata.get("provenance")),
         }
     return info
 
 
-__all__ = ["ProblemError", "robot_for", "robot_info", "unit_of"]
+__all__ = ["ProblemError", "flatten", "robot_for", "robot_info", "unit_of"]

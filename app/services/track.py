@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -14,16 +14,26 @@ from pydantic import ValidationError
 
 from app.core.errors import ProblemError, too_large
 from app.schemas.common import ProblemCode
+from app.schemas.plan import PlanRequest
 from app.schemas.track import PlanIn, SimulationIn, TrackRequest
 from app.services.columns import col, scalar
 from app.services.gains import controller_options
-from app.services.planning import _failure, plan_problem
+from app.services.planning import (
+    PlanTask,
+    _failure,
+    check_envelope,
+    resolved_problem,
+    run_plan,
+)
+from app.services.profiles import ProfileRegistry
 from app.services.robot import robot_for
 from app.services.validation import validation_problem
 from app.workers.protocol import WorkerConfig
+from model.dynamics import FloatArray
 from model.params import PARAM_ORDER, RobotParams
 from model.srm import MotorParams
-from planners import plan
+from planners import PlanProblem, plan
+from planners.replan import RobotState, replan_body
 from tracking import (
     Gains,
     PlantPerturbation,
@@ -45,15 +55,23 @@ MAX_TRACK_DURATION = 600.0
 @dataclass(frozen=True)
 class TrackTask:
     """What a worker needs for one tracking run (picklable): the validated request and, for a
-    given plan, the planning robot."""
+    given plan, the planning robot; for a plan request, the planner's problem of it (its
+    profile applied in the service process)."""
 
     request: TrackRequest
     robot: RobotParams | None
+    problem: PlanProblem | None = None
 
 
-def build_track_task(request: TrackRequest, max_samples: int) -> TrackTask:
-    """Check sizes in the service process; a problem answer if they fail."""
+def build_track_task(
+    request: TrackRequest, max_samples: int, profiles: ProfileRegistry | None = None
+) -> TrackTask:
+    """Check sizes and resolve a plan request's profile (of ``profiles``) in the service
+    process; a problem answer if they fail."""
     robot: RobotParams | None = None
+    problem: PlanProblem | None = None
+    if request.plan_request is not None:
+        problem, _ = resolved_problem(request.plan_request, profiles, ("plan_request",))
     if request.plan is not None:
         n = len(request.plan.trajectory.t)
         if n > max_samples or len(request.plan.torques.t) > max_samples:
@@ -66,7 +84,7 @@ def build_track_task(request: TrackRequest, max_samples: int) -> TrackTask:
                 "plan.trajectory.t",
             )
         robot = robot_for(request.robot)
-    return TrackTask(request=request, robot=robot)
+    return TrackTask(request=request, robot=robot, problem=problem)
 
 
 def simulation_options(s: SimulationIn) -> SimulationOptions:
@@ -152,7 +170,10 @@ def run_track(
     t0 = time.perf_counter()
     motor: MotorParams | None = None
     if request.plan_request is not None:
-        problem = plan_problem(request.plan_request)
+        problem = task.problem
+        if problem is None:  # a task built without build_track_task
+            problem, _ = resolved_problem(request.plan_request, loc=("plan_request",))
+        check_envelope(problem, ("plan_request",))
         motor = problem.motor
         result = plan(problem, time_limit=time_limit)
         if not result.status.ok:
@@ -251,8 +272,59 @@ def run_track(
         },
         "warnings": warnings,
     }
+    if request.replan_at is not None:
+        assert request.plan_request is not None and problem is not None
+        assert result.waypoint_times is not None
+        t5 = time.perf_counter()
+        remaining = max(time_limit - (t5 - t0), 0.1 * time_limit)
+        body["replan"] = replan_from_run(
+            request.plan_request, problem, result.waypoint_times, cl,
+            request.replan_at, remaining, config,
+        )  # fmt: skip
+        body["timing"]["replan_seconds"] = time.perf_counter() - t5
     stats = {"plan_seconds": plan_seconds, "track_seconds": t4 - t1}
     return body, stats
+
+
+def replan_from_run(
+    request: PlanRequest,
+    problem: PlanProblem,
+    waypoint_times: FloatArray,
+    run: RunResult,
+    at: float,
+    time_limit: float,
+    config: WorkerConfig,
+) -> dict[str, Any]:
+    """The ``replan`` answer: the tracked state of ``run`` at ``at`` [s] (clipped to the
+    run), the POST /v1/plan body that plans the rest of ``request``'s route from it
+    (:func:`planners.replan.replan_body`, currents false, no gains) and its plan, or the
+    problem document POST /v1/plan answers for that body. The plan itself is solved on
+    ``problem`` (the request's profile and overrides already applied: a worker knows no
+    profiles) with the same changes."""
+    t = float(np.clip(at, run.t[0], run.t[-1]))
+    state = RobotState.at(t, run.t, run.states, run.t, run.torques)
+    tau = float(np.interp(t, run.t, run.tau))
+    public = replan_body(
+        request.model_dump(mode="json", exclude_none=True), waypoint_times, tau, state
+    )
+    public["currents"] = False
+    public.pop("gains", None)
+    out: dict[str, Any] = {
+        "state": {"t": t, "plan_time": tau, **{k: scalar(v) for k, v in asdict(state).items()}},
+        "request": public,
+        "plan": None,
+        "problem": None,
+    }
+    own = replan_body(problem.model_dump(mode="json"), waypoint_times, tau, state)
+    try:
+        replanned = PlanProblem.model_validate(own)
+        sub = PlanRequest.model_validate(public)
+        out["plan"], _ = run_plan(PlanTask(sub, replanned), time_limit, config)
+    except ValidationError as exc:
+        out["problem"] = validation_problem(exc.errors(), prefix=()).body()
+    except ProblemError as exc:
+        out["problem"] = exc.body()
+    return out
 
 
 __all__ = ["MAX_TRACK_DURATION", "TrackTask", "build_track_task", "run_track"]

@@ -61,6 +61,10 @@ spec:
               value: "120"
             - name: NUMBA_CACHE_DIR
               value: /tmp/numba-cache
+            # the robot and motor profiles (GET /v1/profiles): the image's examples; mount a
+            # ConfigMap of <name>.json files and point this at it for your own fleet
+            - name: SRM_PROFILES_DIR
+              value: /srv/examples/profiles
           resources:
             requests:
               cpu: "2"

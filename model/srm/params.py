@@ -58,7 +58,9 @@ class TrapezoidalProfile(BaseModel):
 
     model_config = _CONFIG
 
-    shape: Literal["trapezoidal"] = "trapezoidal"
+    shape: Literal["trapezoidal"] = Field(
+        default="trapezoidal", description="trapezoidal: piecewise-linear L(theta)"
+    )
     unaligned_inductance: Positive = Field(description="L_u, unaligned inductance [H]")
     aligned_inductance: Positive = Field(description="L_a, aligned inductance [H]")
     rise_width: Positive = Field(description="w_r, width of each inductance ramp [deg]")
@@ -85,7 +87,9 @@ class FourierProfile(BaseModel):
 
     model_config = _CONFIG
 
-    shape: Literal["fourier"] = "fourier"
+    shape: Literal["fourier"] = Field(
+        default="fourier", description="fourier: L(theta) as a cosine series"
+    )
     coefficients: tuple[Finite, ...] = Field(
         description="c_0, c_1, ... of L(theta) = sum c_k cos(k N_r (theta - tau_r/2)) [H]"
     )
@@ -114,8 +118,12 @@ class LinearMagnetics(BaseModel):
 
     model_config = _CONFIG
 
-    kind: Literal["linear"] = "linear"
-    profile: Annotated[TrapezoidalProfile | FourierProfile, Field(discriminator="shape")]
+    kind: Literal["linear"] = Field(
+        default="linear", description="linear: psi = L(theta) i, no saturation"
+    )
+    profile: Annotated[TrapezoidalProfile | FourierProfile, Field(discriminator="shape")] = Field(
+        description="inductance profile L(theta) of one phase"
+    )
 
 
 class SaturatingMagnetics(BaseModel):
@@ -129,7 +137,9 @@ class SaturatingMagnetics(BaseModel):
 
     model_config = _CONFIG
 
-    kind: Literal["saturating"] = "saturating"
+    kind: Literal["saturating"] = Field(
+        default="saturating", description="saturating: the generic saturating model (Le-Huy)"
+    )
     unaligned_inductance: Positive = Field(description="L_q, unaligned inductance [H]")
     aligned_inductance: Positive = Field(description="L_d, aligned unsaturated inductance [H]")
     saturated_inductance: Positive = Field(description="L_sat, aligned saturated inductance [H]")

@@ -25,6 +25,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "examples" / "scenarios"
+#: the example robot and motor profiles (the Docker image's SRM_PROFILES_DIR)
+PROFILES = ROOT / "examples" / "profiles"
 
 
 def scenario(name: str) -> dict[str, Any]:
@@ -130,7 +132,7 @@ def stop_server(server: LiveServer) -> None:
 
 @pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    """The shared live server: 2 workers, queue 2, test tasks on."""
+    """The shared live server: 2 workers, queue 2, test tasks on, the example profiles."""
     srv = start_server(
         tmp_path_factory.mktemp("server"),
         workers=2,
@@ -138,6 +140,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
         enable_test_tasks=True,
         solver_time_limit=30,
         solver_time_limit_max=60,
+        profiles_dir=PROFILES,
     )
     yield srv
     stop_server(srv)

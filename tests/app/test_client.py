@@ -1,6 +1,7 @@
 """A Python client generated from the committed OpenAPI document with openapi-python-client
 (config in ``openapi/client-config.yaml``), used against a live server: one plan succeeds and
-parses, one invalid and one infeasible request come back as typed problems."""
+parses, one invalid and one infeasible request come back as typed problems, and a plan names
+a robot and motor profile."""
 
 from __future__ import annotations
 
@@ -95,3 +96,58 @@ def test_generated_client_gets_typed_problems(
     p = resp.parsed
     assert isinstance(p, models.Problem) and p.code == models.ProblemCode.INFEASIBLE
     assert p.solver_status == "infeasible" and "duration" in p.diagnosis.culprits
+
+
+def test_generated_client_plans_with_a_profile(
+    generated: dict[str, ModuleType], server: LiveServer
+) -> None:
+    """A request that names a profile of the server (examples/profiles) and overrides one
+    limit and one motor field; an unknown profile is a typed problem listing the names."""
+    models = generated["models"]
+    body = {
+        "waypoints": [{"x": 0.0, "y": 0.0}, {"x": 3.0, "y": 1.0, "heading": 0.5}],
+        "profile": "heavy-cart",
+        "limits": {"speed": 0.8, "motor_envelope": False},
+        "motor": {"bus_voltage": 42.0},
+        "currents": False,
+    }
+    resp = _call(generated, server, body)
+    assert resp.status_code == 200, resp.content
+    plan = resp.parsed
+    assert isinstance(plan, models.PlanResponse)
+    assert max(plan.trajectory.v) <= 0.8 * (1 + 1e-3)
+    resp = _call(generated, server, {**body, "profile": "forklift"})
+    assert resp.status_code == 422
+    p = resp.parsed
+    assert isinstance(p, models.Problem) and [e.field for e in p.errors] == ["profile"]
+    assert p.profiles == ["default", "compact-amr", "heavy-cart"]
+
+
+def test_generated_client_replans_with_start_and_profile(
+    generated: dict[str, ModuleType], server: LiveServer
+) -> None:
+    """A replan through the generated client: a profile, the robot moving at the first
+    waypoint (start), and lanes; the plan begins in the start state."""
+    models = generated["models"]
+    body = {
+        "waypoints": [
+            {"x": 1.0, "y": 0.5, "heading": 0.2},
+            {"x": 3.0, "y": 1.0},
+            {"x": 3.0, "y": 3.0},
+        ],
+        "profile": "compact-amr",
+        "start": {"v": 0.4, "omega": 0.1, "torque_left": 0.05, "torque_right": 0.08},
+        "corridor": [{"left": 0.5, "right": 0.2}, None],
+        "currents": False,
+    }
+    resp = _call(generated, server, body)
+    assert resp.status_code == 200, resp.content
+    plan = resp.parsed
+    assert isinstance(plan, models.PlanResponse)
+    assert plan.trajectory.v[0] == pytest.approx(0.4, abs=1e-6)
+    assert plan.trajectory.omega[0] == pytest.approx(0.1, abs=1e-6)
+    assert (plan.torques.left[0], plan.torques.right[0]) == pytest.approx((0.05, 0.08))
+    resp = _call(generated, server, {**body, "start": {"v": -0.4}})
+    assert resp.status_code == 422
+    p = resp.parsed
+    assert isinstance(p, models.Problem) and [e.field for e in p.errors] == ["start.v"]

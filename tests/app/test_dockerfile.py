@@ -23,3 +23,13 @@ def test_dockerfile_copies_every_package_and_the_scenarios() -> None:
     assert "HEALTHCHECK" in dockerfile and "/healthz" in dockerfile
     assert "ARG BASE_IMAGE=debian:bookworm-slim" in dockerfile
     assert "requirements.lock" in dockerfile
+
+
+def test_the_image_serves_the_example_profiles() -> None:
+    dockerfile = (ROOT / "Dockerfile").read_text()
+    found = re.search(r"SRM_PROFILES_DIR=(\S+)", dockerfile)
+    assert found and found.group(1) == "/srv/examples/profiles"  # WORKDIR /srv, examples copied
+    assert sorted(p.name for p in (ROOT / "examples" / "profiles").glob("*.json")) == [
+        "compact-amr.json",
+        "heavy-cart.json",
+    ]

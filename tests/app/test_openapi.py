@@ -21,6 +21,7 @@ OPERATIONS = {
     ("post", "/v1/inverse-dynamics"): "inverse_dynamics",
     ("post", "/v1/track"): "track",
     ("get", "/v1/robot"): "get_robot",
+    ("get", "/v1/profiles"): "list_profiles",
     ("get", "/v1/scenarios"): "list_scenarios",
     ("get", "/healthz"): "healthz",
     ("get", "/readyz"): "readyz",

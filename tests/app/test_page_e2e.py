@@ -19,9 +19,11 @@ from pathlib import Path
 from typing import Any, Literal
 
 import httpx
+import numpy as np
 import pytest
 from playwright.sync_api import BrowserContext, Page, sync_playwright
 
+from planners.replan import RobotState, replan_body
 from tests.app.conftest import ROOT, LiveServer, scenario
 
 os.environ.setdefault("PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD", "1")
@@ -97,9 +99,10 @@ class PageRun:
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         self.page.screenshot(path=str(ARTIFACTS / f"{name}.png"))
 
-    def plan(self, expect: str) -> None:
-        """Press Plan and wait until the page is done (``done``) or shows a problem."""
-        self.page.click("#plan")
+    def plan(self, expect: str, button: str = "#plan") -> None:
+        """Press Plan (or another button that plans, e.g. ``#replan``) and wait until the
+        page is done (``done``) or shows a problem."""
+        self.page.click(button)
         self.page.wait_for_selector(
             "body[data-state=done], body[data-state=error]", timeout=PLAN_TIMEOUT_MS
         )
@@ -337,3 +340,164 @@ def test_busy_service_shows_the_retry_hint(run: PageRun, server: LiveServer) -> 
         for t in threads:
             t.join()
     assert run.unexpected_errors(allowed_statuses=(503,)) == []
+
+
+def plot_click(page: Page, fx: float, nth: int = 0) -> None:
+    """Click (no drag) a time plot at a fraction of its width: picks that time."""
+    over = page.locator(".plot .u-over").nth(nth).bounding_box()
+    assert over is not None
+    page.mouse.click(over["x"] + fx * over["width"], over["y"] + 0.5 * over["height"])
+
+
+def state_at(plan: dict[str, Any], t: float) -> RobotState:
+    """The plan's state at ``t`` [s], interpolated linearly between its samples."""
+    traj, torques = plan["trajectory"], plan["torques"]
+    states = np.column_stack([traj[k] for k in ("x", "y", "heading", "v", "omega")])
+    pair = np.column_stack([torques["left"], torques["right"]])
+    return RobotState.at(t, traj["t"], states, torques["t"], pair)
+
+
+def test_replan_from_here_draws_old_and_new_plans(
+    run: PageRun, server: LiveServer, tmp_path: Path
+) -> None:
+    page = run.page
+    page.select_option("#scenario", "square-4m")
+    page.uncheck("#currents")
+    run.plan(expect="done")
+    original = run.plan_bodies[-1]
+    assert page.get_attribute("#planview", "data-plans") == "1"
+    assert page.is_disabled("#replan")  # no time picked yet
+    api = post_plan(server, original)
+    assert api.status_code == 200, api.text
+    plan = api.json()
+
+    # pick a time mid-plan by clicking the speed plot, then replan from there
+    page.wait_for_selector(".plot .uplot", timeout=10_000)
+    plot_click(page, 0.45)
+    t = float(page.input_value("#replan-time"))
+    assert 0.3 * plan["duration"] < t < 0.6 * plan["duration"]
+    assert page.is_enabled("#replan")
+    run.shot("8-replan-time")
+    run.plan(expect="done", button="#replan")
+    run.shot("9-replan")
+    assert len(run.plan_bodies) == 2
+    sent = run.plan_bodies[-1]
+
+    # the replan request: the plan's state at t (as the API's samples give it), the rest
+    s = state_at(plan, t)
+    start = sent["start"]
+    assert start["v"] == pytest.approx(s.v, abs=1e-3)
+    assert start["omega"] == pytest.approx(s.omega, abs=1e-3)
+    assert start["torque_left"] == pytest.approx(s.torque_left, abs=1e-3)
+    assert start["torque_right"] == pytest.approx(s.torque_right, abs=1e-3)
+    assert abs(s.v) > 0.1  # mid-segment: moving
+    first = sent["waypoints"][0]
+    assert first["x"] == pytest.approx(s.x, abs=1e-3)
+    assert first["y"] == pytest.approx(s.y, abs=1e-3)
+    assert first["heading"] == pytest.approx(s.heading, abs=1e-3)
+    times = plan["waypoint_times"]
+    ahead = [w for w, wt in zip(original["waypoints"], times, strict=True) if wt > t]
+    assert sent["waypoints"][1:] == ahead
+    expected = replan_body(original, plan["waypoint_times"], t, s)  # planners' own replan
+    assert set(sent) == set(expected)
+    assert {k: v for k, v in sent.items() if k not in ("waypoints", "start")} == {
+        k: v for k, v in expected.items() if k not in ("waypoints", "start")
+    }
+
+    # the new plan shown is the API's answer for that body; it finishes the old one's route
+    new = post_plan(server, sent)
+    assert new.status_code == 200, new.text
+    replanned = new.json()
+    shown = float(page.get_attribute("#sum-duration", "data-value") or "nan")
+    assert shown == pytest.approx(replanned["duration"], rel=1e-6)
+    assert replanned["duration"] == pytest.approx(plan["duration"] - t, rel=0.01)
+    assert page.get_attribute("#planview", "data-plans") == "2"
+    assert table_points(page) == [(w["x"], w["y"]) for w in sent["waypoints"]]
+    assert float(page.input_value("#start\\.v")) == start["v"]
+    assert page.input_value("#replan-time") == ""  # a new plan: no time picked on it
+    assert page.is_disabled("#replan")
+
+    # Request JSON gives the replan request; Plan sends it again and drops the old plan
+    with page.expect_download() as info:
+        page.click("#download-request")
+    path = tmp_path / "request.json"
+    info.value.save_as(path)
+    assert json.loads(path.read_text()) == sent
+    run.plan(expect="done")
+    assert run.plan_bodies[-1] == sent
+    assert page.get_attribute("#planview", "data-plans") == "1"
+    assert run.unexpected_errors() == []
+
+
+def test_lanes_are_drawn_and_a_bad_corridor_is_not_sent(run: PageRun, server: LiveServer) -> None:
+    page = run.page
+    page.select_option("#scenario", "square-4m")
+    page.uncheck("#currents")
+    lanes = [0.3, {"left": 0.05, "right": 0.3}, None, 0.2]
+    page.fill("#corridor", json.dumps(lanes))
+    assert page.get_attribute("#planview", "data-lanes") == "3"  # drawn while editing
+    run.plan(expect="done")
+    body = run.plan_bodies[-1]
+    assert body["corridor"] == lanes
+    assert page.get_attribute("#planview", "data-lanes") == "3"
+    run.shot("10-lanes")
+    api = post_plan(server, body)
+    assert api.status_code == 200, api.text
+    shown = float(page.get_attribute("#sum-duration", "data-value") or "nan")
+    assert shown == pytest.approx(api.json()["duration"], rel=1e-6)
+
+    # a half-width draws a lane on every segment
+    page.fill("#corridor", "0.4")
+    assert page.get_attribute("#planview", "data-lanes") == "4"
+
+    # text that is no corridor: a message beside the field, nothing sent
+    bad = {
+        '[0.3, {"left": 0.05}, null, 0.2]': "corridor[1].right",
+        "[0.3, 0.2": "not a JSON list",
+        "wide": "not a corridor",
+        "[0.3, 0.2]": "one entry per segment",
+    }
+    for text, message in bad.items():
+        page.fill("#corridor", text)
+        run.plan(expect="error")
+        beside = page.inner_text("[data-field=corridor] .field-error")
+        assert message in beside, (text, beside)
+        assert len(run.plan_bodies) == 1
+    run.shot("11-bad-corridor")
+    assert run.unexpected_errors() == []
+
+
+def test_failed_replan_names_the_start_field(run: PageRun, server: LiveServer) -> None:
+    """A replan the service rejects (its start speed made too fast on the way) shows the
+    problem beside the start state; the editor holds the replan, the old plan is stale."""
+    page = run.page
+    page.select_option("#scenario", "straight-10m")
+    page.uncheck("#currents")
+    run.plan(expect="done")
+
+    def too_fast(route: Any) -> None:
+        body = json.loads(route.request.post_data or "{}")
+        if "start" not in body:
+            route.continue_()
+            return
+        body["start"]["v"] = 10.0  # limits.speed is 1.5
+        route.continue_(post_data=json.dumps(body))
+
+    page.route("**/v1/plan", too_fast)
+    page.wait_for_selector(".plot .uplot", timeout=10_000)
+    plot_click(page, 0.5)
+    run.plan(expect="error", button="#replan")
+    sent = run.plan_bodies[-1]
+    sent["start"]["v"] = 10.0
+    api = post_plan(server, sent)
+    assert api.status_code == 422, api.text
+    fields = {e["field"]: e["message"] for e in api.json()["errors"]}
+    assert "start.v" in fields
+    assert page.inner_text('[data-field="start.v"] .field-error') == fields["start.v"]
+    assert page.is_visible('[data-field="start.v"]')  # the start state group opened
+    assert table_points(page) == [(w["x"], w["y"]) for w in sent["waypoints"]]
+    assert page.get_attribute("#planview", "data-plans") == "1"
+    assert "stale" in (page.get_attribute("#summary", "class") or "")
+    assert page.is_disabled("#replan")
+    run.shot("12-replan-rejected")
+    assert run.unexpected_errors(allowed_statuses=(422,)) == []

@@ -124,3 +124,58 @@ def test_track_srm_run_length_is_capped() -> None:
         run_track(task, 10.0, WorkerConfig(warmup=False, currents_max_duration=10.0))
     assert info.value.status == 413
     assert "torque_loop" in str(info.value.detail)
+
+
+def test_track_replans_from_the_tracked_state(client: httpx.Client) -> None:
+    """replan_at: the closed-loop state on the wrong-model plant at 4 s, the POST /v1/plan
+    body that plans the rest of the route from it, and its plan, which begins in that state
+    and is what POST /v1/plan answers for the body."""
+    req = {**scenario("square-4m"), "currents": False}
+    body = {"plan_request": req, "plant": WRONG_MODEL, "replan_at": 4.0}
+    r = client.post("/v1/track", json=body)
+    assert r.status_code == 200, r.text
+    out = TrackResponse.model_validate(r.json())
+    rp = out.replan
+    assert rp is not None and rp.plan is not None and rp.problem is None
+    s, cl = rp.state, out.closed_loop
+    assert s.t == pytest.approx(4.0)
+    k = cl.t.index(min(cl.t, key=lambda t: abs(t - 4.0)))
+    assert cl.t[k] == pytest.approx(4.0)
+    assert (s.x, s.y, s.v) == pytest.approx((cl.x[k], cl.y[k], cl.v[k]), abs=1e-9)
+    assert s.torque_left == pytest.approx(cl.torque.left[k], abs=1e-9)
+    # the robot is off the plan (wrong model), so the replan starts where it really is
+    sent = rp.request
+    assert sent["waypoints"][0] == {"x": s.x, "y": s.y, "heading": s.heading}
+    assert sent["start"] == {
+        "v": s.v,
+        "omega": s.omega,
+        "torque_left": s.torque_left,
+        "torque_right": s.torque_right,
+    }
+    # the waypoints not yet reached at the plan time the robot is at
+    plan_r = client.post("/v1/plan", json=req)
+    wt = plan_r.json()["waypoint_times"]
+    left = [(w["x"], w["y"]) for w, t in zip(req["waypoints"], wt, strict=True) if t > s.plan_time]
+    assert [(w["x"], w["y"]) for w in sent["waypoints"][1:]] == left
+    p = rp.plan
+    assert p.trajectory.x[0] == pytest.approx(s.x, abs=1e-6)
+    assert p.trajectory.v[0] == pytest.approx(s.v, abs=1e-6)
+    assert p.torques.left[0] == pytest.approx(s.torque_left, abs=1e-8)  # columns: 9 digits
+    again = client.post("/v1/plan", json=sent)
+    assert again.status_code == 200, again.text
+    assert again.json()["duration"] == pytest.approx(p.duration, rel=1e-6)
+    report(
+        f"POST /v1/track replan_at 4 s on square-4m (wrong model): tracked v {s.v:.4f} m/s, "
+        f"plan time {s.plan_time:.3f} s, replan {p.duration:.3f} s for the rest"
+    )
+
+
+def test_replan_at_needs_a_plan_request(client: httpx.Client) -> None:
+    plan = client.post("/v1/plan", json={**scenario("square-4m"), "currents": False}).json()
+    body = {"plan": plan, "motor_torque": 0.6, "replan_at": 1.0}
+    p = _problem(client.post("/v1/track", json=body), 422, "validation_error")
+    assert "replan_at needs a plan_request" in r_text(p)
+
+
+def r_text(p: Problem) -> str:
+    return p.detail + " ".join(e.message for e in (p.errors or []))

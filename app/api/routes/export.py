@@ -6,7 +6,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from starlette.responses import Response
 
-from app.api.deps import RuntimeDep
+from app.api.deps import ProfilesDep, RuntimeDep
 from app.api.responses import WORKER_ERRORS
 from app.schemas.export import (
     ExportRequest,
@@ -21,8 +21,9 @@ from app.services.exports import build_export_task
 router = APIRouter(tags=["export"])
 
 
-async def _export(body: ExportRequest, rt: RuntimeDep) -> Response:
-    task = build_export_task(body, rt.settings.max_plan_intervals, rt.settings.max_samples)
+async def _export(body: ExportRequest, rt: RuntimeDep, profiles: ProfilesDep) -> Response:
+    settings = rt.settings
+    task = build_export_task(body, settings.max_plan_intervals, settings.max_samples, profiles)
     limit = rt.settings.capped_time_limit(body.time_limit)
     return await run_task(rt.pool, rt.settings, "export", task, limit, currents=False)
 
@@ -40,9 +41,11 @@ async def _export(body: ExportRequest, rt: RuntimeDep) -> Response:
         "and length from the plan."
     ),
 )
-async def export_vda5050(body: Vda5050ExportRequest, rt: RuntimeDep) -> Response:
+async def export_vda5050(
+    body: Vda5050ExportRequest, rt: RuntimeDep, profiles: ProfilesDep
+) -> Response:
     """VDA 5050 order."""
-    return await _export(body, rt)
+    return await _export(body, rt, profiles)
 
 
 @router.post(
@@ -57,6 +60,6 @@ async def export_vda5050(body: Vda5050ExportRequest, rt: RuntimeDep) -> Response
         "wheel joints (angles, speeds, and the motor torque references as efforts)."
     ),
 )
-async def export_ros2(body: Ros2ExportRequest, rt: RuntimeDep) -> Response:
+async def export_ros2(body: Ros2ExportRequest, rt: RuntimeDep, profiles: ProfilesDep) -> Response:
     """ROS 2 messages."""
-    return await _export(body, rt)
+    return await _export(body, rt, profiles)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from starlette.responses import Response
 
-from app.api.deps import RuntimeDep
+from app.api.deps import ProfilesDep, RuntimeDep
 from app.api.responses import WORKER_ERRORS
 from app.schemas.plan import PlanRequest, PlanResponse
 from app.services.dispatch import run_task
@@ -25,20 +25,21 @@ _DOC = dict(
 )
 
 
-async def _plan(body: PlanRequest, rt: RuntimeDep) -> Response:
-    task = build_plan_task(body, rt.settings.max_plan_intervals, rt.settings.max_samples)
+async def _plan(body: PlanRequest, rt: RuntimeDep, profiles: ProfilesDep) -> Response:
+    settings = rt.settings
+    task = build_plan_task(body, settings.max_plan_intervals, settings.max_samples, profiles)
     limit = rt.settings.capped_time_limit(body.time_limit)
     currents = task.currents is not None
     return await run_task(rt.pool, rt.settings, "plan", task, limit, currents=currents)
 
 
 @router.post("/v1/plan", operation_id="plan", **_DOC)  # type: ignore[arg-type]
-async def plan_v1(body: PlanRequest, rt: RuntimeDep) -> Response:
+async def plan_v1(body: PlanRequest, rt: RuntimeDep, profiles: ProfilesDep) -> Response:
     """Plan (versioned path)."""
-    return await _plan(body, rt)
+    return await _plan(body, rt, profiles)
 
 
 @router.post("/plan", operation_id="plan_unversioned", **_DOC)  # type: ignore[arg-type]
-async def plan_unversioned(body: PlanRequest, rt: RuntimeDep) -> Response:
+async def plan_unversioned(body: PlanRequest, rt: RuntimeDep, profiles: ProfilesDep) -> Response:
     """Plan (the same handler at the unversioned path)."""
-    return await _plan(body, rt)
+    return await _plan(body, rt, profiles)

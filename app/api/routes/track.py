@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from starlette.responses import Response
 
-from app.api.deps import RuntimeDep
+from app.api.deps import ProfilesDep, RuntimeDep
 from app.api.responses import WORKER_ERRORS
 from app.schemas.track import TrackRequest, TrackResponse
 from app.services.dispatch import run_task
@@ -21,11 +21,11 @@ router = APIRouter(tags=["track"])
     responses={200: {"model": TrackResponse, "description": "both runs"}, **WORKER_ERRORS},
     summary="Closed-loop tracking of a plan on a plant that differs from the model",
 )
-async def track(body: TrackRequest, rt: RuntimeDep) -> Response:
+async def track(body: TrackRequest, rt: RuntimeDep, profiles: ProfilesDep) -> Response:
     """Plan (given a plan_request) or take a plan, then run it on the perturbed plant twice:
     open loop (the torque references alone) and closed loop (feed-forward plus time-varying
     LQR feedback with integral action, torque saturation and a time governor)."""
-    task = build_track_task(body, rt.settings.max_samples)
+    task = build_track_task(body, rt.settings.max_samples, profiles)
     limit = rt.settings.capped_time_limit(
         body.plan_request.time_limit if body.plan_request is not None else None
     )

@@ -2,13 +2,19 @@
 // the summary together. State lives here (the waypoints, the selection, the last plan);
 // the other modules draw it. `document.body.dataset.state` tells where the page is
 // (loading, idle, busy, done, error), which the end-to-end test waits on.
+//
+// "Replan from here" plans the rest of the shown plan's route from its state at a picked
+// time (replan.js): the editor takes the replan request (so Plan sends it again and Request
+// JSON downloads it), and the old plan stays drawn under the new one until the next edit or
+// plan.
 
 import { getRobot, getScenarios, postExport, postPlan } from "./api.js";
 import { planCsv, planJson } from "./export.js";
 import { PlanView } from "./planview.js";
 import { Plots } from "./plots.js";
 import { clearProblems, showClientErrors, showProblem } from "./problems.js";
-import { applyRequest, buildRequest, buildRobotFields } from "./request.js";
+import { canReplanAt, replanRequest } from "./replan.js";
+import { applyRequest, buildRequest, buildRobotFields, parseCorridor } from "./request.js";
 import { markSummaryStale, renderSummary } from "./summary.js";
 import { DEG, download, el, fixed, fmt } from "./util.js";
 
@@ -22,6 +28,8 @@ const state = {
   scenarios: [], // GET /v1/scenarios
   name: "custom", // the loaded scenario, for download names
   result: null, // {response, request, stale, roundTrip}
+  previous: null, // {response, request, at} of the plan a replan replaced, while drawn
+  replanTime: null, // the picked time of the shown plan [s] (click a time plot), or null
   busy: null, // {controller, timer} while a plan request runs
 };
 
@@ -146,20 +154,25 @@ function appendStep() {
 
 /** Something the request depends on changed: the shown plan is stale. */
 function edited(structural = false) {
-  if (state.result && !state.result.stale) {
-    state.result.stale = true;
-    markSummaryStale($("summary"), true);
-    planView.setResult(state.result);
-    structural = true; // the arrival-time column goes blank
-  }
+  if (markStale()) structural = true; // the arrival-time column goes blank
   if (structural) renderTable();
   redrawPlan();
 }
 
-/** The corridor half-width the form holds (for drawing while editing), or null. */
+/** Dim the shown plan (the editor no longer holds its request); false if it already was. */
+function markStale() {
+  setPrevious(null);
+  if (!state.result || state.result.stale) return false;
+  state.result.stale = true;
+  markSummaryStale($("summary"), true);
+  planView.setResult(state.result);
+  updateReplan();
+  return true;
+}
+
+/** The corridor the form holds (a half-width or a lane list, for drawing), or null. */
 function formCorridor() {
-  const v = Number($("corridor").value);
-  return $("corridor").value.trim() !== "" && Number.isFinite(v) && v > 0 ? v : null;
+  return parseCorridor($("corridor").value).value ?? null;
 }
 
 function redrawPlan() {
@@ -176,17 +189,32 @@ function setBusy(busy) {
     clearInterval(state.busy.timer);
     state.busy = null;
   }
+  updateReplan();
+}
+
+/** The form's request, or null (and its errors shown) when the form cannot be sent. */
+function formRequest() {
+  const { body, errors } = buildRequest(state.waypoints, state.extras);
+  if (!errors.length) return body;
+  planView.setBadPoints(showClientErrors(errors));
+  setPageState("error");
+  return null;
 }
 
 /** POST the form's request; show the plan or the problem. */
 async function runPlan() {
   if (state.busy) return;
-  const { body, errors } = buildRequest(state.waypoints, state.extras);
-  if (errors.length) {
-    planView.setBadPoints(showClientErrors(errors));
-    setPageState("error");
-    return;
-  }
+  const body = formRequest();
+  if (!body) return;
+  setPrevious(null);
+  await send(body, null, runPlan);
+}
+
+/**
+ * POST `body` and show the plan (with `previous`, the plan it replaces, drawn under it) or
+ * the problem; `retry` is what a busy service's Retry button runs. Returns whether it planned.
+ */
+async function send(body, previous, retry) {
   clearProblems();
   planView.setBadPoints([]);
   const controller = new AbortController();
@@ -203,9 +231,11 @@ async function runPlan() {
     const response = await postPlan(body, controller.signal);
     const roundTrip = (performance.now() - started) / 1000;
     state.result = { response, request: body, stale: false, roundTrip };
+    state.previous = previous;
     setBusy(false);
     showResult();
     setPageState("done");
+    return true;
   } catch (err) {
     setBusy(false);
     if (err.name === "AbortError") {
@@ -213,11 +243,76 @@ async function runPlan() {
       $("progress-text").textContent = "Cancelled (the service may still finish the solve).";
       setTimeout(() => ($("progress").hidden = true), 4000);
       setPageState("idle");
-      return;
+      return false;
     }
-    planView.setBadPoints(showProblem(err, runPlan));
+    planView.setBadPoints(showProblem(err, retry));
     setPageState("error");
+    return false;
   }
+}
+
+// ---- replan from here -----------------------------------------------------------------
+
+/** The previous plan drawn under the shown one (null: none). */
+function setPrevious(previous) {
+  state.previous = previous;
+  planView.setPrevious(previous);
+}
+
+/** Pick the replan time `t` [s] of the shown plan (null: none); the plots and view show it. */
+function pickTime(t, fromInput = false) {
+  state.replanTime = Number.isFinite(t) ? t : null;
+  if (!fromInput) {
+    $("replan-time").value = state.replanTime === null ? "" : String(state.replanTime);
+  }
+  plots.setPin(state.replanTime);
+  planView.setPin(state.replanTime);
+  updateReplan();
+}
+
+/** Why "Replan from here" cannot run now, or null when it can. */
+function replanBlocker() {
+  const r = state.result;
+  if (!r) return "press Plan first";
+  if (r.stale) return "the request changed since this plan: press Plan first";
+  if (state.busy) return "a plan request is running";
+  if (state.replanTime === null) return "pick a time: click a time plot, or type t";
+  if (!canReplanAt(r.response, state.replanTime)) {
+    return `t must be inside the plan (0 < t < ${r.response.duration.toFixed(3)} s)`;
+  }
+  return null;
+}
+
+const canReplan = () => replanBlocker() === null;
+
+function updateReplan() {
+  const button = $("replan");
+  const blocker = replanBlocker();
+  button.disabled = blocker !== null;
+  button.title =
+    "plan the rest of the route from the robot's state at time t of the shown plan " +
+    `(position, heading, speeds, torques)${blocker ? `: ${blocker}` : ""}`;
+}
+
+/**
+ * Plan the rest of the shown plan's route from its state at the picked time. The editor
+ * takes the replan request first (a problem then names its fields, e.g. start.v), and the
+ * shown plan stays drawn, dashed, under the new one.
+ */
+async function replanFromHere() {
+  if (!canReplan()) return;
+  const { response, request } = state.result;
+  const { body: replan, at } = replanRequest(request, response, state.replanTime);
+  const previous = { response, request, at };
+  const { waypoints, extras } = applyRequest(replan);
+  state.waypoints = waypoints;
+  state.extras = extras;
+  state.selected = -1;
+  markStale();
+  renderTable();
+  redrawPlan();
+  const body = formRequest();
+  if (body) await send(body, previous, () => !state.busy && send(body, previous, runPlan));
 }
 
 /** The shown plan's request in another format (docs/exports.md), saved as a file. */
@@ -242,8 +337,10 @@ function showResult() {
   const half = request.robot?.half_track ?? state.robot?.robot?.parameters?.half_track?.value;
   planView.setHalfTrack(half);
   planView.setResult(state.result);
+  planView.setPrevious(state.previous);
   planView.fit();
   plots.render(response, request, state.robot);
+  pickTime(null);
   renderSummary($("summary"), response, request, roundTrip, false);
   renderTable();
   $("download-json").disabled = false;
@@ -255,8 +352,10 @@ function showResult() {
 /** Forget the shown plan (a scenario was loaded). */
 function clearResult() {
   state.result = null;
+  setPrevious(null);
   planView.setResult(null);
   plots.clear();
+  pickTime(null);
   $("summary").classList.remove("stale");
   $("summary").replaceChildren(
     el("h2", {}, "Summary"),
@@ -315,11 +414,20 @@ const planView = new PlanView(
   () => $("snap").checked,
 );
 
-const plots = new Plots($("plots"), (t) => planView.setMarker(t));
+const plots = new Plots(
+  $("plots"),
+  (t) => planView.setMarker(t),
+  (t) => pickTime(Number(t.toFixed(3))),
+);
 
 function bindControls() {
   $("plan").addEventListener("click", runPlan);
   $("cancel").addEventListener("click", () => state.busy?.controller.abort());
+  $("replan").addEventListener("click", replanFromHere);
+  $("replan-time").addEventListener("input", (e) => {
+    const text = e.target.value.trim();
+    pickTime(text === "" ? null : Number(text), true);
+  });
   $("fit").addEventListener("click", () => planView.fit());
   $("reset-zoom").addEventListener("click", () => plots.resetZoom());
   $("wp-add").addEventListener("click", appendStep);

@@ -1,13 +1,17 @@
 // The plan view: a canvas in metres with a grid, where waypoints are placed (click), moved
 // (drag) and deleted (right-click), and where a plan is drawn: the path coloured by speed,
-// heading chevrons, the corridor, the waypoint arrival times and, while the pointer is over
-// a time plot, the robot at that instant. Wheel zooms about the pointer; dragging the empty
-// background pans.
+// heading chevrons, the corridor or per-segment lanes, the waypoint arrival times and,
+// while the pointer is over a time plot (or at the picked time), the robot at that instant.
+// After a replan the previous plan is drawn too (dimmed, dashed) with the replan point.
+// Wheel zooms about the pointer; dragging the empty background pans. The canvas carries
+// data-plans (plans drawn) and data-lanes (lanes drawn) for the end-to-end test.
 
 import { extent, fixed, fmt, interp, maxAbs, speedColor } from "./util.js";
 
 const HIT_RADIUS = 9; // px: how close a press must be to grab a waypoint
 const CLICK_SLOP = 4; // px: a press that moves less than this is a click, not a pan
+const PREVIOUS_COLOR = "#667085";
+const REPLAN_COLOR = "#7a2ab8";
 const NICE_STEPS = [0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100, 200, 500, 1000];
 
 export class PlanView {
@@ -28,7 +32,9 @@ export class PlanView {
     this.badPoints = new Set();
     this.corridor = null;
     this.result = null; // {response, request, stale}
+    this.previous = null; // {response, request, at: {t, x, y, heading}} after a replan
     this.markerTime = null;
+    this.pinTime = null;
     this.halfTrack = 0.25;
     this.press = null; // the pointer press in progress
     this.width = 0;
@@ -40,7 +46,10 @@ export class PlanView {
 
   // ---- state in ---------------------------------------------------------------------
 
-  /** The editable waypoints, the selected index and the corridor half-width (or null). */
+  /**
+   * The editable waypoints, the selected index and the form's corridor: a half-width [m],
+   * a per-segment list (see lanesOf) or null.
+   */
   setWaypoints(waypoints, selected, corridor) {
     this.waypoints = waypoints;
     this.selected = selected;
@@ -60,10 +69,25 @@ export class PlanView {
     this.draw();
   }
 
-  /** Show the robot at `time` [s] on the plan (null hides it). */
+  /**
+   * The plan a replan replaced, drawn dimmed and dashed under the shown one, and the replan
+   * point `at` ({t [s], x, y [m], heading [rad]}); null: none.
+   */
+  setPrevious(previous) {
+    this.previous = previous;
+    this.draw();
+  }
+
+  /** Show the robot at `time` [s] on the plan (null hides it, or shows the picked time). */
   setMarker(time) {
     if (time === this.markerTime) return;
     this.markerTime = time;
+    this.draw();
+  }
+
+  /** The picked time [s] (the replan time), where the robot shows while no plot is hovered. */
+  setPin(time) {
+    this.pinTime = Number.isFinite(time) ? time : null;
     this.draw();
   }
 
@@ -75,15 +99,18 @@ export class PlanView {
   fit() {
     const xs = this.waypoints.map((w) => w.x);
     const ys = this.waypoints.map((w) => w.y);
-    const traj = this.result?.response?.trajectory;
-    if (traj) {
+    for (const traj of [this.result?.response?.trajectory, this.previous?.response?.trajectory]) {
+      if (!traj) continue;
       xs.push(...extent(traj.x));
       ys.push(...extent(traj.y));
     }
     if (xs.length === 0) {
       this.view = { cx: 5, cy: 3, scale: this._scaleFor(12, 8) };
     } else {
-      const pad = (this.corridor ?? 0) + 0.5;
+      const corridor = this.result?.request?.corridor ?? this.corridor;
+      const segments = Array.isArray(corridor) ? corridor.length : 1;
+      const widths = lanesOf(corridor, segments).map((l) => (l ? Math.max(l.left, l.right) : 0));
+      const pad = Math.max(0, ...widths) + 0.5;
       const x0 = Math.min(...xs) - pad;
       const x1 = Math.max(...xs) + pad;
       const y0 = Math.min(...ys) - pad;
@@ -241,12 +268,15 @@ export class PlanView {
     const res = this.result;
     const planned = res?.request;
     // the corridor of the plan shown, or of the waypoints being edited
+    let lanes = 0;
     if (planned && !res.stale && planned.corridor) {
-      this._drawCorridor(planned.waypoints, planned.corridor);
+      lanes = this._drawCorridor(planned.waypoints, planned.corridor);
     } else if (this.corridor) {
-      this._drawCorridor(this.waypoints, this.corridor);
+      lanes = this._drawCorridor(this.waypoints, this.corridor);
     }
     this._drawLegs();
+    const previous = res?.response ? this.previous : null;
+    if (previous) this._drawPrevious(previous.response.trajectory);
     if (res?.response) {
       ctx.save();
       if (res.stale) ctx.globalAlpha = 0.35;
@@ -256,7 +286,11 @@ export class PlanView {
       ctx.restore();
     }
     this._drawWaypoints();
-    if (res?.response && this.markerTime !== null) this._drawMarker(res.response.trajectory);
+    if (previous) this._drawReplanPoint(previous.at);
+    const markerTime = this.markerTime ?? this.pinTime;
+    if (res?.response && markerTime !== null) this._drawMarker(res.response.trajectory, markerTime);
+    this.canvas.dataset.plans = String((res?.response ? 1 : 0) + (previous ? 1 : 0));
+    this.canvas.dataset.lanes = String(lanes);
   }
 
   _drawGrid() {
@@ -295,34 +329,109 @@ export class PlanView {
   }
 
   /**
-   * The corridor of half-width w about each leg: the rectangle |e x (P - W_k)| <= w,
-   * -w <= e . (P - W_k) <= L + w (as the planner imposes it).
+   * The lane of each leg W_k -> W_k+1 (unit direction e, length L) with its widths [m] to
+   * the left (counter-clockwise) and right: the rectangle -right <= e x (P - W_k) <= left,
+   * -m <= e . (P - W_k) <= L + m with m = max(left, right), as the planner imposes it.
+   * `corridor` is a half-width or a per-segment list (lanesOf). Returns the lanes drawn.
    */
-  _drawCorridor(points, w) {
+  _drawCorridor(points, corridor) {
     const ctx = this.ctx;
+    const lanes = lanesOf(corridor, points.length - 1);
+    let drawn = 0;
     ctx.save();
     ctx.fillStyle = "rgba(31, 78, 121, 0.08)";
     ctx.strokeStyle = "rgba(31, 78, 121, 0.35)";
     ctx.setLineDash([4, 3]);
     for (let k = 0; k + 1 < points.length; k++) {
+      const lane = lanes[k];
       const a = points[k];
       const b = points[k + 1];
       const len = Math.hypot(b.x - a.x, b.y - a.y);
-      if (len === 0) continue;
+      if (!lane || len === 0) continue;
       const ex = (b.x - a.x) / len;
       const ey = (b.y - a.y) / len;
+      const m = Math.max(lane.left, lane.right);
       const corners = [
-        [-w, -w],
-        [len + w, -w],
-        [len + w, w],
-        [-w, w],
+        [-m, -lane.right],
+        [len + m, -lane.right],
+        [len + m, lane.left],
+        [-m, lane.left],
       ].map(([s, n]) => this.toScreen(a.x + s * ex - n * ey, a.y + s * ey + n * ex));
       ctx.beginPath();
       corners.forEach(([sx, sy], i) => (i ? ctx.lineTo(sx, sy) : ctx.moveTo(sx, sy)));
       ctx.closePath();
       ctx.fill();
       ctx.stroke();
+      drawn++;
     }
+    ctx.restore();
+    return drawn;
+  }
+
+  /** The plan a replan replaced: a thin dashed grey path with a legend "previous plan". */
+  _drawPrevious(traj) {
+    const ctx = this.ctx;
+    ctx.save();
+    ctx.globalAlpha = 0.7;
+    ctx.strokeStyle = PREVIOUS_COLOR;
+    ctx.lineWidth = 2;
+    ctx.setLineDash([6, 4]);
+    ctx.beginPath();
+    for (let i = 0; i < traj.t.length; i++) {
+      const [sx, sy] = this.toScreen(traj.x[i], traj.y[i]);
+      if (i) ctx.lineTo(sx, sy);
+      else ctx.moveTo(sx, sy);
+    }
+    ctx.stroke();
+    ctx.restore();
+    // the legend, in the top left corner
+    ctx.save();
+    ctx.fillStyle = "rgba(255,255,255,0.85)";
+    ctx.fillRect(8, 6, 190, 38);
+    ctx.font = "11px system-ui, sans-serif";
+    ctx.textAlign = "left";
+    ctx.textBaseline = "middle";
+    ctx.strokeStyle = PREVIOUS_COLOR;
+    ctx.lineWidth = 2;
+    ctx.setLineDash([6, 4]);
+    ctx.beginPath();
+    ctx.moveTo(14, 16);
+    ctx.lineTo(44, 16);
+    ctx.stroke();
+    ctx.fillStyle = "#344054";
+    ctx.fillText("previous plan", 52, 16);
+    ctx.setLineDash([]);
+    ctx.strokeStyle = REPLAN_COLOR;
+    ctx.beginPath();
+    ctx.arc(29, 33, 5, 0, 2 * Math.PI);
+    ctx.stroke();
+    ctx.fillText("replan point (new plan in colour)", 52, 33);
+    ctx.restore();
+  }
+
+  /** Where the replan started: a ring with the heading and its time on the old plan. */
+  _drawReplanPoint(at) {
+    const ctx = this.ctx;
+    const [sx, sy] = this.toScreen(at.x, at.y);
+    const dx = Math.cos(at.heading);
+    const dy = -Math.sin(at.heading);
+    ctx.save();
+    ctx.strokeStyle = ctx.fillStyle = REPLAN_COLOR;
+    ctx.lineWidth = 2.5;
+    ctx.beginPath();
+    ctx.arc(sx, sy, 8, 0, 2 * Math.PI);
+    ctx.stroke();
+    ctx.beginPath();
+    ctx.moveTo(sx + 8 * dx, sy + 8 * dy);
+    ctx.lineTo(sx + 20 * dx, sy + 20 * dy);
+    ctx.stroke();
+    ctx.font = "600 11px system-ui, sans-serif";
+    ctx.textAlign = "left";
+    ctx.lineWidth = 3;
+    ctx.strokeStyle = "rgba(255,255,255,0.9)";
+    const label = `replan at ${fixed(at.t, 2)} s`;
+    ctx.strokeText(label, sx + 12, sy + 18);
+    ctx.fillText(label, sx + 12, sy + 18);
     ctx.restore();
   }
 
@@ -505,9 +614,8 @@ export class PlanView {
     ctx.restore();
   }
 
-  /** The robot at the marker time: wheel track to scale and its heading. */
-  _drawMarker(traj) {
-    const t = this.markerTime;
+  /** The robot at time `t` [s]: wheel track to scale and its heading. */
+  _drawMarker(traj, t) {
     const x = interp(traj.t, traj.x, t);
     const y = interp(traj.t, traj.y, t);
     const h = interp(traj.t, traj.heading, t);
@@ -535,4 +643,24 @@ export class PlanView {
     ctx.fillText(`${fixed(t, 2)} s`, sx + r + 4, sy + r + 10);
     ctx.restore();
   }
+}
+
+/**
+ * The lane of each of `segments` segments of a corridor (a half-width [m] about every
+ * segment, or a list with one entry per segment: a half-width, {left, right} [m] or null):
+ * {left, right} [m], or null where the segment has no lane (or the list no entry).
+ */
+export function lanesOf(corridor, segments) {
+  const lane = (entry) => {
+    if (typeof entry === "number" && entry > 0) return { left: entry, right: entry };
+    if (entry && typeof entry === "object" && entry.left > 0 && entry.right > 0) {
+      return { left: entry.left, right: entry.right };
+    }
+    return null;
+  };
+  const out = [];
+  for (let k = 0; k < Math.max(0, segments); k++) {
+    out.push(lane(Array.isArray(corridor) ? corridor[k] : corridor));
+  }
+  return out;
 }

@@ -2,7 +2,8 @@
 // motor torques against the torque limit, the motor speeds and the phase currents of each
 // motor. The cursors are linked with uPlot's sync API; zoom and pan are linked through the
 // charts' x scales (a setScale hook copies one chart's time window to the others), so
-// drag-zoom, wheel zoom and Shift+drag pan move every plot together.
+// drag-zoom, wheel zoom and Shift+drag pan move every plot together. A click (no drag)
+// picks a time, drawn as a vertical line on every plot (the replan time of the page).
 
 import uPlot from "../vendor/uplot/uPlot.esm.js";
 import { el, extent, fmt } from "./util.js";
@@ -12,6 +13,8 @@ const HEIGHT = 180;
 const LIMIT_STYLE = { stroke: "#d92d20", width: 1, dash: [6, 4] };
 const PAIR_COLORS = { left: "#1f6fb4", right: "#e8710a" };
 const PHASE_COLORS = ["#1f6fb4", "#e8710a", "#2a9d55", "#9b3fbf", "#c9184a", "#5e6c84"];
+const PIN_COLOR = "#7a2ab8";
+const CLICK_SLOP = 4; // px: a press that moves less than this is a click, not a drag
 
 /** A column of `n` copies of `value` (a limit drawn as a series, so it sets the y range). */
 const constant = (n, value) => new Array(n).fill(value);
@@ -19,15 +22,43 @@ const constant = (n, value) => new Array(n).fill(value);
 export class Plots {
   /**
    * @param {HTMLElement} container  the grid the plot panels go into
-   * @param {(time: number | null) => void} onCursor  the time under the cursor, or null
+   * @param {(time: number | null) => void} onCursor  the time under the cursor [s], or null
+   * @param {(time: number) => void} onPick  the time [s] a click on a plot picked
    */
-  constructor(container, onCursor) {
+  constructor(container, onCursor, onPick = () => {}) {
     this.container = container;
     this.onCursor = onCursor;
+    this.onPick = onPick;
+    this.pin = null; // the picked time [s], drawn on every plot
     this.charts = [];
     this.range = [0, 1];
     this.syncing = false;
     new ResizeObserver(() => this._resize()).observe(container);
+  }
+
+  /** Draw a vertical line at `time` [s] on every plot (null: none). */
+  setPin(time) {
+    this.pin = Number.isFinite(time) ? time : null;
+    for (const u of this.charts) u.redraw(false, false);
+  }
+
+  /** The picked time's line on one chart (a uPlot draw hook, canvas pixels). */
+  _drawPin(u) {
+    if (this.pin === null) return;
+    const x = u.valToPos(this.pin, "x", true);
+    const { left, top, width, height } = u.bbox;
+    if (!(x >= left && x <= left + width)) return;
+    const dpr = window.devicePixelRatio || 1;
+    const ctx = u.ctx;
+    ctx.save();
+    ctx.strokeStyle = PIN_COLOR;
+    ctx.lineWidth = 1.5 * dpr;
+    ctx.setLineDash([4 * dpr, 3 * dpr]);
+    ctx.beginPath();
+    ctx.moveTo(x, top);
+    ctx.lineTo(x, top + height);
+    ctx.stroke();
+    ctx.restore();
   }
 
   /** Remove every chart. */
@@ -192,6 +223,7 @@ export class Plots {
       hooks: {
         setScale: [(u, key) => this._syncScale(u, key)],
         setCursor: [(u) => this._cursor(u)],
+        draw: [(u) => this._drawPin(u)],
       },
       plugins: [this._zoomPan()],
     };
@@ -264,6 +296,18 @@ export class Plots {
             },
             { passive: false },
           );
+          // a click without a drag picks the time under it
+          let down = null;
+          over.addEventListener("mousedown", (e) => {
+            down = e.button === 0 && !e.shiftKey ? [e.clientX, e.clientY] : null;
+          });
+          over.addEventListener("mouseup", (e) => {
+            if (!down || Math.hypot(e.clientX - down[0], e.clientY - down[1]) >= CLICK_SLOP) return;
+            down = null;
+            const t = u.posToVal(e.clientX - over.getBoundingClientRect().left, "x");
+            const [t0, t1] = plots.range;
+            if (Number.isFinite(t)) plots.onPick(Math.min(t1, Math.max(t0, t)));
+          });
           // capture on the chart's root, before uPlot's own mousedown starts a selection
           u.root.addEventListener(
             "mousedown",

@@ -9,7 +9,10 @@ const panel = () => document.getElementById("problem");
 
 /** The element that shows messages about a dotted request field (the nearest named parent). */
 function hostOf(field) {
-  const parts = String(field).split(".");
+  // "corridor[3].left" (a diagnosis) is "corridor.3.left" (a validation error)
+  const parts = String(field)
+    .replace(/\[(\d+)\]/g, ".$1")
+    .split(".");
   while (parts.length) {
     const host = document.querySelector(`[data-field="${CSS.escape(parts.join("."))}"]`);
     if (host) return host;

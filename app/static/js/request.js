@@ -1,6 +1,7 @@
 // The request form: reading a POST /v1/plan body out of the form and the waypoint list, and
 // writing a scenario's request back into them. Every input's id is the dotted path of its
-// field in the request body (e.g. "limits.speed"), the same path a validation problem names.
+// field in the request body (e.g. "limits.speed", "start.v"), the same path a validation
+// problem names. The corridor input takes a half-width or a JSON list of per-segment lanes.
 
 import { el, fmt } from "./util.js";
 
@@ -14,9 +15,12 @@ const NUMBER_FIELDS = [
   "limits.angular_speed",
   "limits.lateral_acceleration",
   "duration",
-  "corridor",
   "sample_period",
   "time_limit",
+  "start.v",
+  "start.omega",
+  "start.torque_left",
+  "start.torque_right",
 ];
 
 /** Top-level request keys the form edits; any other key of a loaded request is kept as is. */
@@ -31,6 +35,7 @@ const FORM_KEYS = new Set([
   "sample_period",
   "currents",
   "time_limit",
+  "start",
 ]);
 
 const byId = (id) => document.getElementById(id);
@@ -97,10 +102,85 @@ function readNumber(input) {
   return Number.isFinite(value) ? { value } : { error: "not a finite number" };
 }
 
+/** What the corridor input takes, for its messages. */
+const CORRIDOR_FORMS =
+  'a half-width [m] such as 0.3, or a JSON list with one entry per segment such as ' +
+  '[0.5, {"left": 0.05, "right": 0.3}, null]';
+
+/** Whether `v` is a usable width [m]: a finite number above zero. */
+const isWidth = (v) => typeof v === "number" && Number.isFinite(v) && v > 0;
+
+/**
+ * One entry of a corridor list: a half-width [m], {left, right} [m] or null (no lane).
+ * Returns an error {field, message} (field as a validation problem names it, e.g.
+ * "corridor.1.left") or null when the entry is fine.
+ */
+function corridorEntryError(entry, k) {
+  const field = `corridor.${k}`;
+  if (entry === null || isWidth(entry)) return null;
+  if (typeof entry !== "object" || Array.isArray(entry)) {
+    return { field, message: `corridor[${k}]: a half-width [m], {"left", "right"} or null` };
+  }
+  const extra = Object.keys(entry).filter((key) => key !== "left" && key !== "right");
+  if (extra.length) {
+    return { field, message: `corridor[${k}]: unknown key ${extra.join(", ")} (left, right)` };
+  }
+  for (const side of ["left", "right"]) {
+    if (!isWidth(entry[side])) {
+      return {
+        field: `${field}.${side}`,
+        message: `corridor[${k}].${side}: a width above 0 [m] is needed`,
+      };
+    }
+  }
+  return null;
+}
+
+/**
+ * The corridor input's text as a request value: undefined (empty: no corridor), a
+ * half-width [m], or a list with one entry per segment (see corridorEntryError).
+ * Returns {value} or {error: {field, message}}.
+ */
+export function parseCorridor(text) {
+  const t = String(text ?? "").trim();
+  if (t === "") return { value: undefined };
+  if (!t.startsWith("[")) {
+    const n = Number(t);
+    if (isWidth(n)) return { value: n };
+    return { error: { field: "corridor", message: `not a corridor: ${CORRIDOR_FORMS}` } };
+  }
+  let list;
+  try {
+    list = JSON.parse(t);
+  } catch (err) {
+    return { error: { field: "corridor", message: `not a JSON list (${err.message})` } };
+  }
+  if (!Array.isArray(list)) {
+    return { error: { field: "corridor", message: `not a corridor: ${CORRIDOR_FORMS}` } };
+  }
+  for (let k = 0; k < list.length; k++) {
+    const error = corridorEntryError(list[k], k);
+    if (error) return { error };
+  }
+  return { value: list };
+}
+
+/** The corridor input's text of a request value (a number, a list, or none). */
+export function corridorText(corridor) {
+  if (typeof corridor === "number") return String(corridor);
+  if (!Array.isArray(corridor)) return "";
+  const entry = (e) =>
+    e !== null && typeof e === "object"
+      ? `{"left": ${e.left}, "right": ${e.right}}`
+      : JSON.stringify(e);
+  return `[${corridor.map(entry).join(", ")}]`;
+}
+
 /**
  * The POST /v1/plan body of the form and `waypoints` ({x, y, heading (rad) | null, stop}),
  * merged over `extras` (keys of a loaded request the form does not edit).
- * Returns {body, errors}: errors are [{field, message}] for inputs that hold no number.
+ * Returns {body, errors}: errors are [{field, message}] for inputs that hold no number and
+ * for a corridor text that is no corridor (the body then must not be sent).
  */
 export function buildRequest(waypoints, extras = {}) {
   const errors = [];
@@ -111,11 +191,25 @@ export function buildRequest(waypoints, extras = {}) {
     if (w.stop) out.stop = true;
     return out;
   });
-  body.limits = {};
+  body.limits = structuredClone(extras.limits ?? {});
   for (const id of NUMBER_FIELDS) {
     const { value, error } = readNumber(byId(id));
     if (error) errors.push({ field: id, message: error });
     else if (value !== undefined) setPath(body, id, value);
+  }
+  const corridor = parseCorridor(byId("corridor").value);
+  const segments = waypoints.length - 1;
+  if (corridor.error) {
+    errors.push(corridor.error);
+  } else if (Array.isArray(corridor.value) && segments > 0 && corridor.value.length !== segments) {
+    errors.push({
+      field: "corridor",
+      message:
+        `a corridor list needs one entry per segment: ${segments} for ` +
+        `${waypoints.length} waypoints, not ${corridor.value.length}`,
+    });
+  } else if (corridor.value !== undefined) {
+    body.corridor = corridor.value;
   }
   body.objective = byId("objective").value;
   if (body.objective === "energy" && body.duration === undefined) {
@@ -152,6 +246,13 @@ export function applyRequest(req) {
     const v = getPath(req, id);
     byId(id).value = typeof v === "number" ? String(v) : "";
   }
+  byId("corridor").value = corridorText(req.corridor);
+  // a request with a start state opens its group
+  if (req.start !== null && typeof req.start === "object") byId("start-panel").open = true;
+  const limitsExtras = {};
+  for (const [k, v] of Object.entries(req.limits ?? {})) {
+    if (!NUMBER_FIELDS.includes(`limits.${k}`)) limitsExtras[k] = v;
+  }
   byId("objective").value = req.objective === "energy" ? "energy" : "time";
   byId("allow_reverse").checked = req.allow_reverse === true;
   const currents = req.currents ?? true;
@@ -180,6 +281,7 @@ export function applyRequest(req) {
     top,
     currents: Object.keys(options).length ? options : null,
     robot: Object.keys(robotExtras).length ? robotExtras : null,
+    limits: Object.keys(limitsExtras).length ? limitsExtras : null,
   };
   return { waypoints, extras };
 }
