@@ -35,7 +35,8 @@ from app.core.config import Settings, get_settings
 from app.core.logging import configure_logging
 from app.core.metrics import Metrics
 from app.core.middleware import RequestContextMiddleware
-from app.services.profiles import load_profiles
+from app.services import currents as srm
+from app.services.profiles import ProfileRegistry, load_profiles
 from app.services.robot import robot_info
 from app.workers.pool import WorkerPool
 from app.workers.protocol import Outcome, Task, WorkerConfig
@@ -53,9 +54,14 @@ DESCRIPTION = (
 )
 
 
-def worker_config(settings: Settings) -> WorkerConfig:
-    """The part of the settings the workers need."""
+def worker_config(settings: Settings, loaded: ProfileRegistry | None = None) -> WorkerConfig:
+    """The part of the settings the workers need (and the motors of the profiles ``loaded``
+    other than the default one, whose envelopes they compute while warming up)."""
+    default = srm.default_motor()
+    motors = {p.motor for p in (loaded or {}).values()} if loaded else set()
+    motors.discard(default)
     return WorkerConfig(
+        profile_motors=tuple(sorted(motors, key=lambda m: m.model_dump_json())),
         log_level=settings.log_level,
         warmup=settings.warmup,
         enable_test_tasks=settings.enable_test_tasks,
@@ -93,7 +99,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     pool = WorkerPool(
         settings.workers,
         settings.queue_size,
-        worker_config(settings),
+        worker_config(settings, app.state.profiles),
         startup_timeout=settings.startup_timeout,
         on_job_done=_job_observer(metrics),
     )

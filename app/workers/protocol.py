@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from model.srm import MotorParams
+
 
 @dataclass(frozen=True)
 class WorkerConfig:
@@ -23,6 +25,9 @@ class WorkerConfig:
     currents_parallel: bool = True
     #: resident memory a worker may use while it runs a task [bytes] (0: no limit)
     worker_memory: int = 0
+    #: the motors of the service's profiles other than the default one, whose torque-speed
+    #: envelopes (``limits.motor_envelope``, 2-7 s each) a worker computes while warming up
+    profile_motors: tuple[MotorParams, ...] = ()
 
 
 @dataclass(frozen=True)

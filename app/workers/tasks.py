@@ -132,7 +132,8 @@ WARMUP_REQUEST: dict[str, Any] = {
 
 
 def warm_up(config: WorkerConfig) -> dict[str, Any]:
-    """Solve the tiny plan (builds its solver, compiles the SRM kernels): readiness info."""
+    """Solve the tiny plan (builds its solver, compiles the SRM kernels), build the planner's
+    NLPs and compute the torque-speed envelopes of the profiles' motors: readiness info."""
     from app.schemas.plan import PlanRequest
     from app.services.planning import build_plan_task
 
@@ -156,9 +157,20 @@ def warm_up(config: WorkerConfig) -> dict[str, Any]:
             built = build_structures()
         except Exception:
             log.exception("building the planner's NLPs raised")
+    t2 = time.perf_counter()
+    if ok and config.profile_motors:
+        from planners.envelope import envelope_limits
+
+        for motor in config.profile_motors:
+            try:
+                envelope_limits(motor)  # memoised per motor (model.srm.envelope)
+            except Exception:
+                log.exception("a profile motor's envelope raised")
     return {
         "warmup_ok": ok,
         "warmup_seconds": time.perf_counter() - t0,
         "prebuilt_nlps": built,
-        "prebuild_seconds": time.perf_counter() - t1,
+        "prebuild_seconds": t2 - t1,
+        "profile_envelopes": len(config.profile_motors),
+        "envelope_seconds": time.perf_counter() - t2,
     }
