@@ -32,7 +32,7 @@ from app.schemas.plan import LimitsIn, PlanRequest
 from app.schemas.profiles import ProfileFile
 from app.schemas.robot import DEFAULT_PROFILE
 from app.services import currents as srm
-from app.services.robot import flatten, unit_of
+from app.services.robot import flatten, parameter
 from app.services.validation import field_errors, validation_problem
 from model.params import RobotParams, default_robot
 from model.srm import MotorParams, default_motor
@@ -320,16 +320,10 @@ def resolve(
 
 
 def _limits_out(limits: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    out = {}
-    for name, value in limits.items():
-        description = LimitsIn.model_fields[name].description or name
-        numeric = isinstance(value, int | float) and not isinstance(value, bool)
-        out[name] = {
-            "value": value,
-            "unit": unit_of(description) if numeric else "",
-            "description": description,
-        }
-    return out
+    return {
+        name: parameter(value, LimitsIn.model_fields[name].description or name)
+        for name, value in limits.items()
+    }
 
 
 def profile_out(profile: Profile) -> dict[str, Any]:

@@ -51,13 +51,19 @@ def flatten(model: BaseModel, prefix: str = "") -> dict[str, dict[str, Any]]:
                 "description": description,
             }
         else:
-            numeric = isinstance(value, int | float) and not isinstance(value, bool)
-            out[key] = {
-                "value": value,
-                "unit": unit_of(description) if numeric else "",
-                "description": description,
-            }
+            out[key] = parameter(value, description)
     return out
+
+
+def parameter(value: Any, description: str) -> dict[str, Any]:
+    """``{value, unit, description}`` of one scalar parameter (the unit of a number is the
+    ``[unit]`` of its description; none for text and flags)."""
+    numeric = isinstance(value, int | float) and not isinstance(value, bool)
+    return {
+        "value": value,
+        "unit": unit_of(description) if numeric else "",
+        "description": description,
+    }
 
 
 def _file(name: str) -> dict[str, Any]:
