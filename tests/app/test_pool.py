@@ -33,11 +33,23 @@ def with_pool(
         await pool.start()
         try:
             assert await pool.wait_ready(120)
+            # every worker up, not just the first (a busy machine starts them seconds apart)
+            assert await _until(lambda: pool.workers_ready == size, 120)
             return await body(pool)
         finally:
             await pool.close()
 
     return asyncio.run(main())
+
+
+async def _until(condition: Callable[[], bool], timeout: float) -> bool:
+    """Poll ``condition`` every 10 ms until it holds; False after ``timeout`` [s]."""
+    deadline = time.perf_counter() + timeout
+    while not condition():
+        if time.perf_counter() > deadline:
+            return False
+        await asyncio.sleep(0.01)
+    return True
 
 
 def sleep(seconds: float) -> Task:
@@ -74,13 +86,13 @@ def test_hung_worker_is_killed_at_the_hard_timeout() -> None:
 
 def test_admission_is_bounded_and_refusal_is_immediate() -> None:
     async def body(pool: WorkerPool) -> None:
-        held = [asyncio.create_task(pool.submit(sleep(1.5), hard_timeout=60)) for _ in range(3)]
-        await asyncio.sleep(0.2)
-        assert pool.busy == 2 and pool.queued == 1
+        held = [asyncio.create_task(pool.submit(sleep(3.0), hard_timeout=60)) for _ in range(3)]
+        assert await _until(lambda: pool.busy == 2 and pool.queued == 1, 2.0)
         t0 = time.perf_counter()
         with pytest.raises(OverloadedError):
             await pool.submit(sleep(0.0), hard_timeout=60)
-        assert time.perf_counter() - t0 < 0.05
+        # refused at once, not after the held tasks (3 s)
+        assert time.perf_counter() - t0 < 0.5
         outs = await asyncio.gather(*held)
         assert all(o.ok for o in outs)
         assert pool.stats.rejected == 1
