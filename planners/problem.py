@@ -17,6 +17,7 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 from model.dynamics import FloatArray
 from model.params import RobotParams, default_robot
 from model.srm import MotorParams, default_motor
+from planners.constraints import LIMIT_ROWS, limit_columns
 
 MAX_WAYPOINTS = 200
 MIN_WAYPOINT_SPACING = 0.01  # m: consecutive waypoints closer than this are rejected
@@ -237,26 +238,38 @@ class PlanProblem(BaseModel):
                 raise _field_error(
                     ("start", name),
                     "start_outside_limits",
-                    f"the start state's {limit} |{value:.6g}| exceeds limits.{limit} = {bound:.6g}",
+                    f"the start state's {limit} {abs(value):.6g} exceeds "
+                    f"limits.{limit} = {bound:.6g}",
                     getattr(start, name),
                 )
 
     def _start_values(self, start: StartState) -> list[tuple[str, float, float | None, str]]:
-        """(start field, value, bound, limit name) of every limit a start state must hold."""
-        lim, robot = self.limits, self.robot
-        n, r, half = robot.gear_ratio, robot.wheel_radius, robot.half_track
-        wm_l = n * (start.v - half * start.omega) / r
-        wm_r = n * (start.v + half * start.omega) / r
-        speed_field = "v" if abs(start.v) >= half * abs(start.omega) else "omega"
+        """(start field, value, bound, limit name) of every limit a start state must hold:
+        the rows of :func:`planners.constraints.limit_function` (the NLP's own definition)
+        at the start state, each named by the start field that drives it."""
+        w = self.waypoints[0]
+        z = np.array(
+            [[w.x], [w.y], [w.heading or 0.0], [start.v], [start.omega],
+             [start.torque_left], [start.torque_right]]
+        )  # fmt: skip
+        (values,) = limit_columns(tuple(float(v) for v in self.robot.vector()))(z)
+        row = np.asarray(values, dtype=float).ravel()
+        bounds = self.limits.model_dump()
+        turning = "omega" if self.robot.half_track * abs(start.omega) > abs(start.v) else "v"
+        driver = {
+            "torque_left": "torque_left",
+            "torque_right": "torque_right",
+            "speed": "v",
+            "angular_speed": "omega",
+            "motor_speed_left": turning,
+            "motor_speed_right": turning,
+            "power_left": "torque_left",
+            "power_right": "torque_right",
+            "lateral_acceleration": "v",
+        }
         return [
-            ("torque_left", start.torque_left, lim.motor_torque, "motor_torque"),
-            ("torque_right", start.torque_right, lim.motor_torque, "motor_torque"),
-            ("v", start.v, lim.speed, "speed"),
-            ("omega", start.omega, lim.angular_speed, "angular_speed"),
-            (speed_field, max(abs(wm_l), abs(wm_r)), lim.motor_speed, "motor_speed"),
-            ("torque_left", start.torque_left * wm_l, lim.motor_power, "motor_power"),
-            ("torque_right", start.torque_right * wm_r, lim.motor_power, "motor_power"),
-            ("v", start.v * start.omega, lim.lateral_acceleration, "lateral_acceleration"),
+            (driver[name], float(row[r]), bounds.get(limit), limit)
+            for r, (name, limit) in enumerate(LIMIT_ROWS)
         ]
 
     def start_vector(self) -> FloatArray | None:
