@@ -104,8 +104,12 @@ def _speed_profile(
     return out
 
 
-def initial_guess(problem: PlanProblem) -> PathGuess:
-    """The guess of the module docstring for ``problem``."""
+def initial_guess(problem: PlanProblem, *, coast: bool = True) -> PathGuess:
+    """The guess of the module docstring for ``problem``. With a moving start and ``coast``,
+    the speed leaves the first waypoint at the start's speed and falls no faster than
+    full braking on a straight line allows, sqrt(v0^2 - 2 a s), wherever the caps ahead
+    would slow it sooner (the optimum from a state read off a fast plan cuts them);
+    without ``coast`` the caps rule from the start."""
     robot, lim = problem.robot, problem.limits
     pts = np.array([[w.x, w.y] for w in problem.waypoints])
     tang = _tangents(problem)
@@ -160,6 +164,12 @@ def initial_guess(problem: PlanProblem) -> PathGuess:
         stops.remove(0)
         v_cap[0] = start.v
     v = _speed_profile(s, v_cap, accel, wp_idx[stops])
+    if coast and start is not None and start.v > 0.0:
+        # the robot is at start.v now and brakes at most as hard as the torque limit lets it
+        # on a straight line: the guess keeps that speed over the path's first metres rather
+        # than slowing at once for the caps ahead (which the optimum may well cut)
+        braking = np.sqrt(np.maximum(start.v**2 - 2.0 * a_straight * s, 0.0))
+        v = np.maximum(v, braking)
     dt = 2.0 * np.diff(s) / np.maximum(v[:-1] + v[1:], 1e-6)
     t = np.concatenate([[0.0], np.cumsum(dt)])
     psi = np.unwrap(np.arctan2(dP[:, 1], dP[:, 0]))

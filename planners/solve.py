@@ -103,6 +103,9 @@ class _Context:
     w_energy: float
     counters: Counters = field(default_factory=Counters)
     last_status: str = ""
+    #: a second guess for the span at the route's start (a moving start: see
+    #: :func:`_solve_first`)
+    alt_guess: PathGuess | None = None
 
     @property
     def fixed(self) -> bool:
@@ -190,7 +193,7 @@ def _first_plan(
     if ctx.fixed or sum(mesh) <= WINDOW_INTERVALS:
         if _hopeless(ctx, sum(mesh)):
             return _Cut(None, 0)
-        whole = ctx.solve(Span(0, S, mesh, fit=fit), ctx.guess)
+        whole = _solve_first(ctx, Span(0, S, mesh, fit=fit), ctx.guess)
         if whole.run.status is PlanStatus.time_limit:
             return _Cut(None, 0)
         if not whole.ok:
@@ -210,7 +213,7 @@ def _first_plan(
         if not _hopeless(ctx, sum(mesh[first:last])):
             end = "goal" if final else "stop"
             span = Span(first, last, mesh[first:last], start=start, end=end, fit=fit)
-            out = ctx.solve(span, ctx.guess.restrict(first, last))
+            out = _solve_first(ctx, span, ctx.guess.restrict(first, last))
         if out is None or out.run.status is PlanStatus.time_limit:
             if tail is None:
                 return _Cut(None, 0)
@@ -228,6 +231,26 @@ def _first_plan(
         start = out.sol.boundary_state(kept - first)
         first = kept
     return _Assembly(Solution.concatenate(parts), status, np.concatenate(gains))
+
+
+def _solve_first(ctx: _Context, span: Span, guess: PathGuess) -> SpanOutcome:
+    """Solve ``span`` from ``guess``; the span at the route's start also from
+    ``ctx.alt_guess`` when there is one, keeping the converged outcome of smaller merit.
+
+    Why two guesses for a moving start: the NLP's optimum from a fast, turning state is
+    reached from a guess that keeps the robot's speed (``coast``) in some routes and only from
+    one that slows for the path's caps in others; from the wrong one IPOPT converged to a
+    local optimum up to 19 % slower (a loop back to the next waypoint), reported optimal
+    (bench/replan_bench.py, 2026-12-18). Only this first span pays the second solve."""
+    out = ctx.solve(span, guess)
+    if ctx.alt_guess is None or span.first != 0:
+        return out
+    other = ctx.solve(span, ctx.alt_guess.restrict(span.first, span.last))
+    if not other.ok or other.sol is None:
+        return out
+    if not out.ok or out.sol is None or ctx.merit(other.sol) < ctx.merit(out.sol):
+        return other
+    return out
 
 
 def _hopeless(ctx: _Context, intervals: int) -> bool:
@@ -512,6 +535,8 @@ def plan(
     ctx = _Context(
         problem, guess, cache, deadline - reserve, *((0.0, 1.0) if fixed else (1.0, 0.0))
     )
+    if warm_start is None and problem.start is not None and problem.start.v > 0.0:
+        ctx.alt_guess = initial_guess(problem, coast=False)
     warm = cache.warm_start(hint_key) if hint is not None else None
     whole: SpanOutcome | None = None
     first: _Assembly | SpanOutcome | _Cut | None = None

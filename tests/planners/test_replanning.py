@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from examples.warehouse_routes import warehouse_route
 from planners import PlanProblem, PlanResult, PlanStatus, plan
 from planners.problem import START_TOLERANCE
 from planners.replan import RobotState, replan_body
@@ -229,3 +230,19 @@ def test_moving_start_begins_in_its_state_and_drifts_less_than_a_centimetre() ->
     rest = plan(PlanProblem.from_request({**body, "start": {}}))
     assert rest.duration is not None and res.duration is not None
     assert res.duration < rest.duration
+
+
+@pytest.mark.parametrize("route", range(10))
+def test_replans_of_random_warehouse_routes_take_the_remaining_time(route: int) -> None:
+    """bench/replan_bench.py's 10-waypoint routes, replanned from four states each (evenly
+    over the plan; the robot often at full speed in a turn): the remaining time within
+    0.5 %. From one guess alone IPOPT had settled on a loop back to the next waypoint, 17-19 %
+    slower, on two of these routes (planners.solve._solve_first)."""
+    problem = PlanProblem.from_request(warehouse_route(10, 3000 + 100 * 10 + route))
+    res = plan(problem)
+    assert res.status.ok and res.duration is not None, res.message
+    for k in range(1, 5):
+        t = round(k / 5 * res.duration / problem.sample_period) * problem.sample_period
+        new = plan(PlanProblem.from_request(replan_request(problem, res, t)))
+        assert new.status.ok and new.duration is not None, new.message
+        assert new.duration / (res.duration - t) == pytest.approx(1.0, abs=DURATION_TOLERANCE)
