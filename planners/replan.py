@@ -4,9 +4,8 @@ A robot driving a plan (or tracking it, off the plan by its tracking error) is a
 (x, y), heading psi, speeds (V, omega) and motor torques (T_L, T_R) when an order changes.
 The replan starts there: its first waypoint is that position with that heading, then come
 the route's waypoints not yet reached (those whose planned arrival time is after the plan
-time ``tau`` the robot is at; the next one is dropped when it is closer than
-:data:`planners.problem.MIN_WAYPOINT_SPACING` plus a millimetre, where the robot is as good
-as on it), its start state is (V, omega, T_L, T_R), and a corridor list keeps the entries of
+time ``tau`` the robot is at; the next one is dropped when the robot is as good as past it,
+:func:`passed`), its start state is (V, omega, T_L, T_R), and a corridor list keeps the entries of
 the segments left. Everything else (limits, robot, motor, options) is the original's.
 """
 
@@ -21,8 +20,12 @@ from numpy.typing import ArrayLike
 
 from planners.problem import MIN_WAYPOINT_SPACING
 
-#: the next waypoint is dropped when the robot is closer to it than this [m]
+#: the next waypoint is dropped when the robot is closer to it than this [m] ...
 REACHED_DISTANCE = MIN_WAYPOINT_SPACING + 1e-3
+#: ... or than it covers in this time [s] at its speed: a replan cannot take effect sooner,
+#: and a first segment of a few centimetres at speed is a needle's eye for the NLP (a 2.6 cm
+#: one at 1.5 m/s ran 3490 IPOPT iterations into the 60 s limit, bench/replan_bench.py)
+REACHED_TIME = 0.05
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,17 @@ class RobotState:
         return cls(s[0], s[1], s[2], s[3], s[4], left, right)
 
 
+def passed(waypoint: dict[str, Any], state: RobotState) -> bool:
+    """Whether the robot in ``state`` is as good as past ``waypoint`` (a plan request's
+    waypoint as JSON): closer than :data:`REACHED_DISTANCE`, or than the distance it covers
+    in :data:`REACHED_TIME` at its speed, unless the waypoint asks for a stop or a heading
+    there (those the replan must still meet)."""
+    if waypoint.get("stop") or waypoint.get("heading") is not None:
+        return False
+    near = math.hypot(float(waypoint["x"]) - state.x, float(waypoint["y"]) - state.y)
+    return near < max(REACHED_DISTANCE, abs(state.v) * REACHED_TIME)
+
+
 def replan_body(
     body: dict[str, Any], waypoint_times: ArrayLike, tau: float, state: RobotState
 ) -> dict[str, Any]:
@@ -70,8 +84,7 @@ def replan_body(
     nxt = min(int(np.searchsorted(wt, tau, side="right")), len(waypoints) - 1)
     nxt = max(nxt, 1)
     rest = waypoints[nxt:]
-    near = math.hypot(float(rest[0]["x"]) - state.x, float(rest[0]["y"]) - state.y)
-    if near < REACHED_DISTANCE and len(rest) > 1:
+    if len(rest) > 1 and passed(rest[0], state):
         rest = rest[1:]
     out = {k: v for k, v in body.items() if k not in ("waypoints", "start")}
     out["waypoints"] = [{"x": state.x, "y": state.y, "heading": state.heading}, *rest]
@@ -90,4 +103,4 @@ def replan_body(
     return out
 
 
-__all__ = ["REACHED_DISTANCE", "RobotState", "replan_body"]
+__all__ = ["REACHED_DISTANCE", "REACHED_TIME", "RobotState", "passed", "replan_body"]

@@ -110,6 +110,7 @@ def saturate(
     of ``feedforward``, (..., 2), zero if None): a robot that cannot brake while it steers at
     the limit speeds up in a bend (through a45 omega^2) and never recovers. Small corrections
     (below the threshold) never take torque from steering, which would feed back into yaw.
+    A command with both torques within the limit is returned unchanged.
     """
     T = np.asarray(T, dtype=float)
     if not steering_priority:
@@ -120,8 +121,10 @@ def saturate(
     d = np.clip(0.5 * (T[..., 1] - T[..., 0]), -(limit - keep), limit - keep)
     room = limit - np.abs(d)
     c = np.clip(c, -room, room)
-    out = np.stack([c - d, c + d], axis=-1)
-    return np.asarray(np.clip(out, -limit, limit), dtype=float)
+    out = np.clip(np.stack([c - d, c + d], axis=-1), -limit, limit)
+    # a command within the limit is delivered as it is (the reserve is for a saturated one)
+    inside = np.all(np.abs(T) <= limit, axis=-1, keepdims=True)
+    return np.asarray(np.where(inside, T, out), dtype=float)
 
 
 def to_common(T: FloatArray) -> FloatArray:

@@ -1,15 +1,28 @@
 // "Replan from here": the request that plans the rest of a shown plan's route from the
 // robot's state at a time t of that plan, as planners/replan.py builds it. The first
 // waypoint is the plan's position at t with its heading, then come the waypoints not yet
-// reached (arrival time after t; the next one is dropped when the robot is within
-// REACHED_DISTANCE of it), `start` is the speeds and motor torques at t, a corridor list
+// reached (arrival time after t; the next one is dropped when the robot is as good as past
+// it, see passed()), `start` is the speeds and motor torques at t, a corridor list
 // keeps the entries of the segments left, a fixed duration becomes the time left, and
 // everything else (limits, robot, options) is the original request's.
 
 import { interp } from "./util.js";
 
-/** The next waypoint is dropped when the robot is closer to it than this [m]. */
+/** The next waypoint is dropped when the robot is closer to it than this [m] ... */
 export const REACHED_DISTANCE = 0.011;
+/** ... or than it covers in this time [s] at its speed (planners/replan.py REACHED_TIME). */
+export const REACHED_TIME = 0.05;
+
+/**
+ * Whether the robot in `at` (stateAt) is as good as past `waypoint`: closer than
+ * REACHED_DISTANCE or than |v| REACHED_TIME, unless the waypoint asks for a stop or a
+ * heading (as planners/replan.py `passed`).
+ */
+function passed(waypoint, at) {
+  if (waypoint.stop || (waypoint.heading !== undefined && waypoint.heading !== null)) return false;
+  const near = Math.hypot(waypoint.x - at.x, waypoint.y - at.y);
+  return near < Math.max(REACHED_DISTANCE, Math.abs(at.v) * REACHED_TIME);
+}
 
 /**
  * The robot's state at `t` [s] of a POST /v1/plan answer, interpolated linearly between
@@ -53,8 +66,7 @@ export function replanRequest(request, response, t) {
   const waypoints = request.waypoints;
   const next = Math.max(1, Math.min(nextIndex(response.waypoint_times, t), waypoints.length - 1));
   let rest = waypoints.slice(next);
-  const near = Math.hypot(rest[0].x - at.x, rest[0].y - at.y);
-  if (near < REACHED_DISTANCE && rest.length > 1) rest = rest.slice(1);
+  if (rest.length > 1 && passed(rest[0], at)) rest = rest.slice(1);
   const { waypoints: _w, start: _s, ...body } = structuredClone(request);
   body.waypoints = [{ x: at.x, y: at.y, heading: at.heading }, ...structuredClone(rest)];
   if (Array.isArray(request.corridor)) {
