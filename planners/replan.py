@@ -61,13 +61,15 @@ class RobotState:
 
 def passed(waypoint: dict[str, Any], state: RobotState) -> bool:
     """Whether the robot in ``state`` is as good as past ``waypoint`` (a plan request's
-    waypoint as JSON): closer than :data:`REACHED_DISTANCE`, or than the distance it covers
-    in :data:`REACHED_TIME` at its speed, unless the waypoint asks for a stop or a heading
-    there (those the replan must still meet)."""
+    waypoint as JSON): closer than :data:`REACHED_DISTANCE` (it is on it), or than the
+    distance it covers in :data:`REACHED_TIME` at its speed unless the waypoint asks for a
+    stop or a heading there (those the replan must still meet)."""
+    near = math.hypot(float(waypoint["x"]) - state.x, float(waypoint["y"]) - state.y)
+    if near < REACHED_DISTANCE:
+        return True
     if waypoint.get("stop") or waypoint.get("heading") is not None:
         return False
-    near = math.hypot(float(waypoint["x"]) - state.x, float(waypoint["y"]) - state.y)
-    return near < max(REACHED_DISTANCE, abs(state.v) * REACHED_TIME)
+    return near < abs(state.v) * REACHED_TIME
 
 
 def replan_body(

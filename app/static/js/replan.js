@@ -15,13 +15,14 @@ export const REACHED_TIME = 0.05;
 
 /**
  * Whether the robot in `at` (stateAt) is as good as past `waypoint`: closer than
- * REACHED_DISTANCE or than |v| REACHED_TIME, unless the waypoint asks for a stop or a
+ * REACHED_DISTANCE, or than |v| REACHED_TIME unless the waypoint asks for a stop or a
  * heading (as planners/replan.py `passed`).
  */
 function passed(waypoint, at) {
-  if (waypoint.stop || (waypoint.heading !== undefined && waypoint.heading !== null)) return false;
   const near = Math.hypot(waypoint.x - at.x, waypoint.y - at.y);
-  return near < Math.max(REACHED_DISTANCE, Math.abs(at.v) * REACHED_TIME);
+  if (near < REACHED_DISTANCE) return true;
+  if (waypoint.stop || (waypoint.heading !== undefined && waypoint.heading !== null)) return false;
+  return near < Math.abs(at.v) * REACHED_TIME;
 }
 
 /**
