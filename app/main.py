@@ -58,7 +58,7 @@ def worker_config(settings: Settings, loaded: ProfileRegistry | None = None) -> 
     """The part of the settings the workers need (and the motors of the profiles ``loaded``
     other than the default one, whose envelopes they compute while warming up)."""
     default = srm.default_motor()
-    motors = {p.motor for p in (loaded or {}).values()} if loaded else set()
+    motors = {p.motor for p in loaded.values()} if loaded else set()
     motors.discard(default)
     return WorkerConfig(
         profile_motors=tuple(sorted(motors, key=lambda m: m.model_dump_json())),

@@ -107,12 +107,14 @@ def nlp_bounds(
     own = start is None
     if own:
         start = problem.start_vector()
+    #: factors on each interval's limits for the problem's own moving start (None: none)
+    widen = _start_widening(layout, keep) if own and start is not None else None
     if start is not None:
         z0 = np.array(start, dtype=float)
         if own:
             # the first waypoint's heading in the turn the guess (and the bounds) use
             z0[2] = lbw[si[0, 2]]
-            widen = _start_widening(layout, keep)
+        if widen is not None:
             pts = np.concatenate([[1.0], np.repeat(widen, DEGREE)])
             lbw[si[:, 3]] *= pts
             ubw[si[:, 3]] *= pts
@@ -163,10 +165,9 @@ def nlp_bounds(
     ubg = np.zeros(layout.n_g)
     if lo_cols:
         lo, hi = np.column_stack(lo_cols), np.column_stack(hi_cols)
-        if own and start is not None:
+        if widen is not None:
             # the first segment's limit rows untightened (docstring); corridors as they are
             n_lim = len(lo_cols) - (2 if "corridor" in layout.families else 0)
-            widen = _start_widening(layout, keep)
             lo[:, :n_lim] *= widen[:, None]
             hi[:, :n_lim] *= widen[:, None]
         path = layout.rows("path")

@@ -87,8 +87,7 @@ def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], 
     ratios = limit_ratios(problem, vals)
     lim = problem.limits.model_dump()
     bad: set[int] = set()
-    j = np.clip(np.searchsorted(sol.t_start, t, side="right") - 1, 0, sol.h.size - 1)
-    seg = sol.layout.segment_of_interval()[j]
+    seg = segment_at(sol, t)
     for r, (_, field) in enumerate(LIMIT_ROWS):
         bound = lim.get(field)
         if bound is None:
@@ -108,6 +107,14 @@ def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], 
     return ratios, bad
 
 
+def segment_at(sol: Solution, t: FloatArray) -> np.ndarray:
+    """The segment of each time ``t`` (K,) of ``sol`` (a mesh point belongs to the interval
+    it starts), shape (K,)."""
+    j = np.clip(np.searchsorted(sol.t_start, t, side="right") - 1, 0, sol.h.size - 1)
+    out: np.ndarray = sol.layout.segment_of_interval()[j]
+    return out
+
+
 def lane_excess(problem: PlanProblem, sol: Solution, first: int = 0) -> dict[str, float]:
     """Where a solution leaves the corridor list of ``problem``: ``corridor[k].left`` (or
     ``.right``, or ``corridor[k]`` for a symmetric half-width) -> the largest offset [m]
@@ -118,8 +125,7 @@ def lane_excess(problem: PlanProblem, sol: Solution, first: int = 0) -> dict[str
         return {}
     t = sol.dense_times(4)
     z, _ = sol.evaluate(t)
-    j = np.clip(np.searchsorted(sol.t_start, t, side="right") - 1, 0, sol.h.size - 1)
-    seg = sol.layout.segment_of_interval()[j]
+    seg = segment_at(sol, t)
     lat = lateral_offsets(problem, z[:, 0:2], seg)
     out: dict[str, float] = {}
     entries = problem.corridor if isinstance(problem.corridor, list) else None
