@@ -1,4 +1,15 @@
-"""Kinematic consistency of a sampled planar trajectory (no dynamics involved).
+"""Differential-drive kinematics: wheel and motor speeds, and the kinematic consistency of a
+sampled planar trajectory (no dynamics involved).
+
+With forward speed V [m/s] and yaw rate omega [rad/s] of the platform, wheel radius r [m],
+half track l [m] and gear ratio n [-] (motor speed / wheel speed):
+
+    wheel spin rates   thetadot_L = (V - l omega) / r,   thetadot_R = (V + l omega) / r  [rad/s]
+    motor speeds       omega_m,i = n thetadot_i                                         [rad/s]
+
+:func:`wheel_speeds` and :func:`motor_speeds` are the only definitions of the two formulas.
+They use arithmetic alone, so the arguments may be floats, NumPy arrays of any (common,
+broadcast) shape, or CasADi expressions (the NLP's limit rows are built from them).
 
 A differential-drive robot moves along its heading: xdot = V cos psi, ydot = V sin psi.
 A planned trajectory whose position samples disagree with the integral of its own speed
@@ -14,9 +25,28 @@ at 10 ms steps on our robots), so the measure is the trajectory's own inconsiste
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
-from model.dynamics import FloatArray
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def wheel_speeds(V: Any, omega: Any, wheel_radius: Any, half_track: Any) -> tuple[Any, Any]:
+    """(thetadot_L, thetadot_R) = ((V - l omega) / r, (V + l omega) / r) [rad/s], in the
+    shape of ``V`` and ``omega``."""
+    l, r = half_track, wheel_radius
+    return (V - l * omega) / r, (V + l * omega) / r
+
+
+def motor_speeds(
+    V: Any, omega: Any, gear_ratio: Any, wheel_radius: Any, half_track: Any
+) -> tuple[Any, Any]:
+    """(omega_m,L, omega_m,R) = n (V -+ l omega) / r [rad/s], in the shape of ``V`` and
+    ``omega`` (motor side of the gear)."""
+    left, right = wheel_speeds(V, omega, wheel_radius, half_track)
+    return gear_ratio * left, gear_ratio * right
 
 
 def window_inconsistency(
