@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
-from typing import Annotated, Any, Self
+from typing import Annotated, Any, Literal, Self
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -28,30 +28,31 @@ START_TOLERANCE = 1e-3
 #: a start speed above -this [m/s] is not reversing (a robot tracked to a stop)
 REVERSE_TOLERANCE = 1e-3
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-
 
 class Objective(StrEnum):
-    """``time``: minimise the duration. ``energy``: minimise the copper-loss proxy
-    integral (T_L^2 + T_R^2) dt over a given ``duration``."""
+    """The values of :attr:`Route.objective`. ``time``: minimise the duration. ``energy``:
+    minimise the copper-loss proxy integral (T_L^2 + T_R^2) dt over a given ``duration``."""
 
     time = "time"
     energy = "energy"
 
 
 class Waypoint(BaseModel):
-    """A point the path passes, in order. ``heading`` [rad] if given is met exactly there;
-    ``stop`` means the robot is at rest there (V = 0, omega = 0)."""
+    """A point the path passes, in order (SI units). ``heading`` [rad] if given is met
+    exactly there; ``stop`` means the robot is at rest there (V = 0, omega = 0)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     x: Annotated[float, Field(allow_inf_nan=False, ge=-1e4, le=1e4, description="[m]")]
     y: Annotated[float, Field(allow_inf_nan=False, ge=-1e4, le=1e4, description="[m]")]
-    heading: Annotated[
-        float | None,
-        Field(allow_inf_nan=False, ge=-100.0, le=100.0, description="[rad], CCW from +x"),
-    ] = None
-    stop: bool = False
+    heading: float | None = Field(
+        default=None,
+        ge=-100.0,
+        le=100.0,
+        allow_inf_nan=False,
+        description="heading met exactly here [rad], counter-clockwise from +x",
+    )
+    stop: bool = Field(default=False, description="the robot is at rest here (v = 0, omega = 0)")
 
 
 class StartState(BaseModel):
@@ -117,43 +118,79 @@ def _field_error(
     return ValidationError.from_exception_data("PlanProblem", [detail])
 
 
-class Limits(BaseModel):
-    """Limits per motor (motor side of the gear) and of the platform, SI units.
+class LimitBounds(BaseModel):
+    """The numeric limits, per motor (motor side of the gear) and of the platform, SI units;
+    a limit left out (None) is not imposed:
 
-    motor_torque       |T_i| <= T_max                        [N m], required
-    motor_torque_rate  |dT_i/dt| <= R                        [N m/s], default T_max / 0.05 s
-    motor_speed        |n (V -+ l omega) / r| <= W           [rad/s]
-    motor_power        |T_i omega_m,i| <= P                  [W]
-    speed              |V| <= v_max (V >= 0 unless reversing) [m/s]
-    angular_speed      |omega| <= omega_max                  [rad/s]
-    lateral_acceleration |V omega| <= a_lat                  [m/s^2]
+    motor_torque         |T_i| <= T_max                          [N m]
+    motor_torque_rate    |dT_i/dt| <= R                          [N m/s]
+    motor_speed          |n (V -+ l omega) / r| <= W             [rad/s]
+    motor_power          |T_i omega_m,i| <= P                    [W]
+    speed                |V| <= v_max (V >= 0 unless reversing)  [m/s]
+    angular_speed        |omega| <= omega_max                    [rad/s]
+    lateral_acceleration |V omega| <= a_lat                      [m/s^2]
+
+    The one declaration of each limit field: the planner's :class:`Limits`, the plan
+    request's limits and the inverse-dynamics endpoint's limits all inherit it.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    motor_torque: Annotated[float, Field(gt=0.0, le=1e3, allow_inf_nan=False, description="[N m]")]
-    motor_torque_rate: Annotated[
-        float | None, Field(gt=0.0, le=1e7, allow_inf_nan=False, description="[N m/s]")
-    ] = None
-    motor_speed: Annotated[
-        float | None, Field(gt=0.0, le=1e5, allow_inf_nan=False, description="[rad/s]")
-    ] = None
-    motor_power: Annotated[
-        float | None, Field(gt=0.0, le=1e6, allow_inf_nan=False, description="[W]")
-    ] = None
-    speed: Annotated[
-        float | None, Field(gt=0.0, le=100.0, allow_inf_nan=False, description="[m/s]")
-    ] = None
-    angular_speed: Annotated[
-        float | None, Field(gt=0.0, le=100.0, allow_inf_nan=False, description="[rad/s]")
-    ] = None
-    lateral_acceleration: Annotated[
-        float | None, Field(gt=0.0, le=100.0, allow_inf_nan=False, description="[m/s^2]")
-    ] = None
+    motor_torque: float | None = Field(
+        default=None,
+        ge=1e-4,
+        le=1e3,
+        allow_inf_nan=False,
+        description="|T_i| <= motor_torque [N m]",
+    )
+    motor_torque_rate: float | None = Field(
+        default=None,
+        ge=1e-3,
+        le=1e7,
+        allow_inf_nan=False,
+        description="|dT_i/dt| limit [N m/s]",
+    )
+    motor_speed: float | None = Field(
+        default=None, ge=1e-3, le=1e5, allow_inf_nan=False, description="motor speed [rad/s]"
+    )
+    motor_power: float | None = Field(
+        default=None,
+        ge=1e-3,
+        le=1e6,
+        allow_inf_nan=False,
+        description="|T_i omega_m,i| limit [W]",
+    )
+    speed: float | None = Field(
+        default=None, ge=1e-3, le=100.0, allow_inf_nan=False, description="|v| limit [m/s]"
+    )
+    angular_speed: float | None = Field(
+        default=None, ge=1e-3, le=100.0, allow_inf_nan=False, description="|omega| limit [rad/s]"
+    )
+    lateral_acceleration: float | None = Field(
+        default=None,
+        ge=1e-3,
+        le=100.0,
+        allow_inf_nan=False,
+        description="|v omega| limit [m/s^2]",
+    )
+
+
+class LimitOptions(LimitBounds):
+    """:class:`LimitBounds` and the option that derives limits from the motor."""
+
     motor_envelope: bool = Field(
         default=False,
         description="also keep each motor inside its SRM torque-speed envelope at the bus "
-        "voltage (tightens motor_torque, motor_power and motor_speed, see planners.envelope)",
+        "voltage (tightens motor_torque, motor_power and motor_speed)",
+    )
+
+
+class Limits(LimitOptions):
+    """The limits a plan holds (:class:`LimitBounds`); ``motor_torque`` is required here, and
+    the torque rate defaults to motor_torque / 0.05 s (:attr:`torque_rate`)."""
+
+    motor_torque: float = Field(
+        ge=1e-4, le=1e3, allow_inf_nan=False, description="|T_i| <= motor_torque [N m], required"
     )
 
     @property
@@ -164,27 +201,62 @@ class Limits(BaseModel):
         return self.motor_torque / DEFAULT_TORQUE_RAMP_TIME
 
 
-class PlanProblem(BaseModel):
-    """A planning request as the planner sees it."""
+class Route(BaseModel):
+    """What a plan request and the planner's problem share: the waypoints, the objective,
+    a fixed duration, reversing, the lanes, the start state and the output period (SI
+    units), with the check that needs only these (energy needs a duration)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    waypoints: Annotated[list[Waypoint], Field(min_length=2, max_length=MAX_WAYPOINTS)]
-    limits: Limits
-    objective: Objective = Objective.time
-    duration: Annotated[
-        float | None, Field(gt=0.0, le=3600.0, allow_inf_nan=False, description="[s]")
-    ] = None
-    allow_reverse: bool = False
-    #: a half-width [m] about every segment, or one entry per segment (:data:`CorridorEntry`)
-    corridor: HalfWidth | Annotated[list[CorridorEntry], Field(max_length=MAX_WAYPOINTS)] | None = (
-        None
+    waypoints: Annotated[
+        list[Waypoint], Field(min_length=2, max_length=MAX_WAYPOINTS, description="in order")
+    ]
+    objective: Literal["time", "energy"] = Field(
+        default="time",
+        description="time: minimise the duration; energy: minimise the integral of "
+        "T_L^2 + T_R^2 over the given duration",
     )
-    #: the state at the first waypoint (None: at rest)
-    start: StartState | None = None
+    duration: float | None = Field(
+        default=None,
+        ge=1e-2,
+        le=3600.0,
+        allow_inf_nan=False,
+        description="fixed duration [s] (required by objective energy)",
+    )
+    allow_reverse: bool = Field(default=False, description="allow v < 0")
+    corridor: HalfWidth | Annotated[list[CorridorEntry], Field(max_length=MAX_WAYPOINTS)] | None = (
+        Field(
+            default=None,
+            description="the lanes the robot's reference point stays in: a half-width about "
+            "every straight segment [m], or a list with one entry per segment, each a "
+            "half-width [m], {left, right} (metres to each side of the directed segment) or "
+            "null (no corridor on that segment)",
+        )
+    )
+    start: StartState | None = Field(
+        default=None,
+        description="the robot's state at the first waypoint (default: at rest), e.g. read "
+        "off a plan being driven or from the robot, to replan without a jump; with v or "
+        "omega not zero the first waypoint's heading is required",
+    )
+    sample_period: float = Field(
+        default=0.01, ge=1e-3, le=1.0, allow_inf_nan=False, description="output period [s]"
+    )
+
+    @model_validator(mode="after")
+    def _energy_needs_duration(self) -> Self:
+        if self.objective == Objective.energy and self.duration is None:
+            raise ValueError("objective 'energy' needs a 'duration'")
+        return self
+
+
+class PlanProblem(Route):
+    """A planning request as the planner sees it: the :class:`Route`, the resolved
+    :class:`Limits`, the whole robot and motor."""
+
+    limits: Limits
     robot: RobotParams = Field(default_factory=default_robot)
     motor: MotorParams = Field(default_factory=default_motor)
-    sample_period: Annotated[float, Field(ge=1e-3, le=1.0, allow_inf_nan=False)] = 0.01
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -194,8 +266,6 @@ class PlanProblem(BaseModel):
                 raise ValueError(
                     f"waypoints {k} and {k + 1} are closer than {MIN_WAYPOINT_SPACING} m"
                 )
-        if self.objective is Objective.energy and self.duration is None:
-            raise ValueError("objective 'energy' needs a 'duration'")
         if isinstance(self.corridor, list) and len(self.corridor) != len(self.waypoints) - 1:
             raise _field_error(
                 ("corridor",),

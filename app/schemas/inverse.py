@@ -8,6 +8,7 @@ from pydantic import Field, model_validator
 
 from app.schemas.common import MAX_ARRAY, Floats, RequestModel, ResponseModel
 from app.schemas.robot import RobotOverride
+from planners.problem import LimitBounds
 
 _Positions = Annotated[
     list[Annotated[float, Field(ge=-1e4, le=1e4, allow_inf_nan=False)]],
@@ -15,16 +16,8 @@ _Positions = Annotated[
 ]
 
 
-class InverseLimits(RequestModel):
+class InverseLimits(LimitBounds, RequestModel):
     """Limits to check the motion against; each one left out is not checked."""
-
-    motor_torque: float | None = Field(default=None, ge=1e-3, le=1e3, allow_inf_nan=False)
-    motor_torque_rate: float | None = Field(default=None, ge=1e-3, le=1e7, allow_inf_nan=False)
-    motor_speed: float | None = Field(default=None, ge=1e-3, le=1e5, allow_inf_nan=False)
-    motor_power: float | None = Field(default=None, ge=1e-3, le=1e6, allow_inf_nan=False)
-    speed: float | None = Field(default=None, ge=1e-3, le=100.0, allow_inf_nan=False)
-    angular_speed: float | None = Field(default=None, ge=1e-3, le=100.0, allow_inf_nan=False)
-    lateral_acceleration: float | None = Field(default=None, ge=1e-3, le=100.0, allow_inf_nan=False)
 
 
 class InverseRequest(RequestModel):

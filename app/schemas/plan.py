@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from app.schemas.common import (
-    Coordinate,
     DiagnosisOut,
     Floats,
     Pair,
@@ -17,75 +16,22 @@ from app.schemas.common import (
 )
 from app.schemas.gains import GainsOptions, PlanGains
 from app.schemas.robot import MotorOverride, ProfileName, RobotOverride
-from planners.problem import MAX_WAYPOINTS, CorridorEntry, HalfWidth, StartState
+from planners.problem import MAX_WAYPOINTS, LimitOptions, Route, Waypoint
 
 DEFAULT_CURRENTS_PERIOD = 0.01  #: default output bucket of the phase currents [s]
 DEFAULT_CURRENTS_BUCKETS = 4000  #: default cap on buckets per phase
 
 
-class WaypointIn(RequestModel):
+class WaypointIn(Waypoint, RequestModel):
     """A point the path passes, in order (SI units)."""
 
-    x: Coordinate = Field(description="[m]")
-    y: Coordinate = Field(description="[m]")
-    heading: float | None = Field(
-        default=None,
-        ge=-100.0,
-        le=100.0,
-        allow_inf_nan=False,
-        description="heading met exactly here [rad], counter-clockwise from +x",
-    )
-    stop: bool = Field(default=False, description="the robot is at rest here (v = 0, omega = 0)")
 
-
-class LimitsIn(RequestModel):
+class LimitsIn(LimitOptions, RequestModel):
     """Limits per motor (motor side of the gear) and of the platform; only motor_torque is
-    required (here or in the profile's limits), a limit left out is not imposed. With a
-    ``profile``, the fields given here replace the profile's default limits one by one (an
-    explicit null removes the profile's limit)."""
-
-    motor_torque: float | None = Field(
-        default=None,
-        ge=1e-4,
-        le=1e3,
-        allow_inf_nan=False,
-        description="|T_i| <= motor_torque [N m]; required unless the profile gives it",
-    )
-    motor_torque_rate: float | None = Field(
-        default=None,
-        ge=1e-3,
-        le=1e7,
-        allow_inf_nan=False,
-        description="|dT_i/dt| limit [N m/s]; default motor_torque / 0.05 s",
-    )
-    motor_speed: float | None = Field(
-        default=None, ge=1e-3, le=1e5, allow_inf_nan=False, description="motor speed [rad/s]"
-    )
-    motor_power: float | None = Field(
-        default=None,
-        ge=1e-3,
-        le=1e6,
-        allow_inf_nan=False,
-        description="|T_i omega_m,i| limit [W]",
-    )
-    speed: float | None = Field(
-        default=None, ge=1e-3, le=100.0, allow_inf_nan=False, description="|v| limit [m/s]"
-    )
-    angular_speed: float | None = Field(
-        default=None, ge=1e-3, le=100.0, allow_inf_nan=False, description="|omega| limit [rad/s]"
-    )
-    lateral_acceleration: float | None = Field(
-        default=None,
-        ge=1e-3,
-        le=100.0,
-        allow_inf_nan=False,
-        description="|v omega| limit [m/s^2]",
-    )
-    motor_envelope: bool = Field(
-        default=False,
-        description="also keep each motor inside its SRM torque-speed envelope at the bus "
-        "voltage (tightens motor_torque, motor_power and motor_speed)",
-    )
+    required (here or in the profile's limits), a limit left out is not imposed, and
+    motor_torque_rate defaults to motor_torque / 0.05 s. With a ``profile``, the fields
+    given here replace the profile's default limits one by one (an explicit null removes the
+    profile's limit)."""
 
 
 class CurrentsOptions(RequestModel):
@@ -112,43 +58,19 @@ class CurrentsOptions(RequestModel):
     )
 
 
-class PlanRequest(RequestModel):
+class PlanRequest(Route, RequestModel):
     """A planning request; the files of ``examples/scenarios/`` (``request``) are valid bodies."""
 
-    waypoints: Annotated[
+    # the planner's Route with the API's waypoints and limits, the robot and motor
+    # overrides, a profile and the options of the answer
+
+    # narrowed to the API's (strict) waypoint model
+    waypoints: Annotated[  # type: ignore[assignment]
         list[WaypointIn], Field(min_length=2, max_length=MAX_WAYPOINTS, description="in order")
     ]
     limits: LimitsIn = Field(
         default_factory=LimitsIn,
         description="the limits; with a profile, its default limits field by field",
-    )
-    objective: Literal["time", "energy"] = Field(
-        default="time",
-        description="time: minimise the duration; energy: minimise the integral of "
-        "T_L^2 + T_R^2 over the given duration",
-    )
-    duration: float | None = Field(
-        default=None,
-        ge=1e-2,
-        le=3600.0,
-        allow_inf_nan=False,
-        description="fixed duration [s] (required by objective energy)",
-    )
-    allow_reverse: bool = Field(default=False, description="allow v < 0")
-    corridor: HalfWidth | Annotated[list[CorridorEntry], Field(max_length=MAX_WAYPOINTS)] | None = (
-        Field(
-            default=None,
-            description="the lanes the robot's reference point stays in: a half-width about "
-            "every straight segment [m], or a list with one entry per segment, each a "
-            "half-width [m], {left, right} (metres to each side of the directed segment) or "
-            "null (no corridor on that segment)",
-        )
-    )
-    start: StartState | None = Field(
-        default=None,
-        description="the robot's state at the first waypoint (default: at rest), e.g. read "
-        "off a plan being driven or from the robot, to replan without a jump; with v or "
-        "omega not zero the first waypoint's heading is required",
     )
     robot: RobotOverride | None = Field(
         default=None, description="partial override of the default robot (GET /v1/robot)"
@@ -163,9 +85,6 @@ class PlanRequest(RequestModel):
         default=None,
         description="a named robot and motor profile with default limits (GET /v1/profiles); "
         "the request's robot, motor and limits fields replace the profile's one by one",
-    )
-    sample_period: float = Field(
-        default=0.01, ge=1e-3, le=1.0, allow_inf_nan=False, description="output period [s]"
     )
     currents: bool | CurrentsOptions = Field(
         default=True,
@@ -185,12 +104,6 @@ class PlanRequest(RequestModel):
         "controller: {} for the default controller, or {controller: {...}} with the options "
         "of POST /v1/track; absent or null: no gains",
     )
-
-    @model_validator(mode="after")
-    def _energy_needs_duration(self) -> PlanRequest:
-        if self.objective == "energy" and self.duration is None:
-            raise ValueError("objective 'energy' needs a 'duration'")
-        return self
 
 
 class TrajectoryOut(ResponseModel):

@@ -216,7 +216,7 @@ def test_fixed_duration_with_time_objective_is_met() -> None:
     res = _plan(body)
     assert res.status is PlanStatus.optimal
     assert res.duration == pytest.approx(9.0, rel=1e-6)
-    assert PlanProblem.from_request(body).objective is Objective.time
+    assert PlanProblem.from_request(body).objective == Objective.time
 
 
 # ---- cache -------------------------------------------------------------------------------------
@@ -425,4 +425,4 @@ def test_valid_edge_values_are_accepted() -> None:
     assert prob.limits.torque_rate == 1e6
     assert PlanProblem.from_request(_valid()).limits.torque_rate == pytest.approx(0.6 / 0.05)
     energy = PlanProblem.from_request({**_valid(), "objective": "energy", "duration": 4.0})
-    assert energy.objective is Objective.energy
+    assert energy.objective == Objective.energy
