@@ -157,6 +157,7 @@ def build_result(
         message=message,
         solver=solver,
         mesh=list(sol.layout.intervals),
+        problem=problem,
         duration=sol.duration,
         waypoint_times=wpt_times,
         objective_value=objective_value(problem, sol),

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from planners.problem import PlanProblem
 
 FloatArray = NDArray[np.float64]
 
@@ -112,12 +116,15 @@ class Diagnosis:
 
 @dataclass(frozen=True)
 class PlanResult:
-    """Result of :func:`planners.plan`."""
+    """Result of :func:`planners.plan`: the status, the plan when there is one, and the
+    ``problem`` it solves (the request's, with ``limits.motor_envelope`` resolved into the
+    numeric limits: the limits every check of the plan used)."""
 
     status: PlanStatus
     message: str
     solver: SolverInfo
     mesh: list[int]
+    problem: PlanProblem
     duration: float | None = None
     waypoint_times: FloatArray | None = None
     #: the objective proper (see :func:`planners.solve._objective_value`): the duration [s]

@@ -604,6 +604,7 @@ def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...
         "that stops at every waypoint holds this request's limits and duration",
         solver=_solver_info(ctx, 0),
         mesh=list(mesh),
+        problem=problem,
     )
     try:
         if cut.reached is None:
@@ -652,6 +653,7 @@ def _failure(
         message=diagnosis.message if diagnosis else f"solver stopped: {failed.run.return_status}",
         solver=_solver_info(ctx, 0),
         mesh=list(mesh),
+        problem=ctx.problem,
         diagnosis=diagnosis,
     )
 

@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+import annotated_types
 import numpy as np
 from pydantic import ValidationError
 
@@ -25,6 +26,7 @@ from app.workers.protocol import WorkerConfig
 from planners import PlanProblem, PlanResult, PlanStatus, plan
 from planners.checks import path_length
 from planners.mesh import mesh_intervals
+from planners.problem import LimitBounds
 
 log = logging.getLogger("app.plan")
 
@@ -139,8 +141,18 @@ def plan_problem(request: PlanRequest, profiles: ProfileRegistry | None = None) 
     return resolved_problem(request, profiles)[0]
 
 
-#: the smallest envelope limits a plan can use (the lower bounds of LimitsIn)
-_ENVELOPE_FLOORS = {"motor_torque": 1e-4, "motor_power": 1e-3, "motor_speed": 1e-3}
+def _lower_bound(name: str) -> float:
+    """The smallest value field ``name`` of :class:`planners.problem.LimitBounds` takes."""
+    for rule in LimitBounds.model_fields[name].metadata:
+        if isinstance(rule, annotated_types.Ge):
+            return float(rule.ge)  # type: ignore[arg-type]
+    raise KeyError(name)
+
+
+#: the smallest envelope limits a plan can use (the lower bounds of the limit fields)
+_ENVELOPE_FLOORS = {
+    name: _lower_bound(name) for name in ("motor_torque", "motor_power", "motor_speed")
+}
 
 
 def check_envelope(problem: PlanProblem, loc: tuple[str, ...] = ()) -> None:
@@ -273,8 +285,9 @@ def run_plan(
     gains_seconds = 0.0
     if task.gains is not None:
         t1 = time.perf_counter()
-        resolved = problem.resolved()
-        gains = plan_gains(result, resolved.robot, resolved.limits, task.gains, config.max_samples)
+        gains = plan_gains(
+            result, result.problem.robot, result.problem.limits, task.gains, config.max_samples
+        )
         gains_seconds = time.perf_counter() - t1
     warnings: list[str] = []
     currents: dict[str, Any] | None = None

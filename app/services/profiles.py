@@ -36,6 +36,7 @@ from app.services.robot import flatten, parameter
 from app.services.validation import field_errors, validation_problem
 from model.params import RobotParams, default_robot
 from model.srm import MotorParams, default_motor
+from planners.problem import Limits
 
 #: keys that select a variant of a nested motor model (discriminator -> its values)
 _TAGS = {"kind": ("linear", "saturating"), "shape": ("trapezoidal", "fourier")}
@@ -272,7 +273,7 @@ class Resolved:
     profile: str
     robot: RobotParams
     motor: MotorParams
-    limits: dict[str, Any]  #: LimitsIn fields in force (None values dropped)
+    limits: Limits  #: the request's limits over the profile's, field by field
     motor_name: str  #: the motor's name in ``currents.motor``
 
 
@@ -313,7 +314,7 @@ def resolve(
             why = f"Field required (profile {profile.name!r} gives no motor_torque)"
         missing = {"loc": ("limits", "motor_torque"), "msg": why, "type": "missing"}
         raise validation_problem([missing], prefix=loc)
-    return Resolved(profile.name, robot, motor, limits, motor_name)
+    return Resolved(profile.name, robot, motor, Limits.model_validate(limits), motor_name)
 
 
 # ---- GET /v1/profiles --------------------------------------------------------------------------

@@ -170,9 +170,8 @@ def run_track(
     t0 = time.perf_counter()
     motor: MotorParams | None = None
     if request.plan_request is not None:
-        problem = task.problem
-        if problem is None:  # a task built without build_track_task
-            problem, _ = resolved_problem(request.plan_request, loc=("plan_request",))
+        problem = task.problem  # built by build_track_task, in the service process
+        assert problem is not None
         check_envelope(problem, ("plan_request",))
         motor = problem.motor
         result = plan(problem, time_limit=time_limit)
@@ -180,7 +179,7 @@ def run_track(
             raise _failure(result, time_limit)
         reference = Reference.from_plan(result)
         robot = problem.robot
-        limit = problem.resolved().limits.motor_torque
+        limit = result.problem.limits.motor_torque
         if reference.duration > MAX_TRACK_DURATION:
             raise too_large(
                 f"the plan lasts {reference.duration:.4g} s, more than {MAX_TRACK_DURATION:.0f} s",
