@@ -16,6 +16,8 @@ from model.params import RobotParams
 Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Scale = Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)]
+#: an error bound of Bryson's rule (:class:`Weights`) in its state's unit
+ErrorBound = Annotated[float, Field(ge=1e-5, le=10.0, allow_inf_nan=False)]
 
 
 class Weights(BaseModel):
@@ -34,26 +36,44 @@ class Weights(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    along_track: Positive = Field(default=0.01, description="e_a,max [m]")
-    cross_track: Positive = Field(default=0.006, description="e_c,max [m]")
-    heading: Positive = Field(default=0.01, description="e_psi,max [rad]")
-    speed: Positive = Field(default=0.1, description="e_V,max [m/s]")
-    yaw_rate: Positive = Field(default=0.1, description="e_omega,max [rad/s]")
-    along_track_integral: Positive = Field(
+    along_track: ErrorBound = Field(default=0.01, description="e_a,max [m]")
+    cross_track: ErrorBound = Field(default=0.006, description="e_c,max [m]")
+    heading: ErrorBound = Field(default=0.01, description="e_psi,max [rad]")
+    speed: ErrorBound = Field(default=0.1, description="e_V,max [m/s]")
+    yaw_rate: ErrorBound = Field(default=0.1, description="e_omega,max [rad/s]")
+    along_track_integral: ErrorBound = Field(
         default=0.01, description="z_a,max, integral of e_a [m s]"
     )
-    cross_track_integral: Positive = Field(
+    cross_track_integral: ErrorBound = Field(
         default=0.01, description="z_c,max, integral of e_c [m s]"
     )
-    torque_share: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = Field(
+    torque_share: Annotated[float, Field(ge=1e-3, le=10.0, allow_inf_nan=False)] = Field(
         default=0.5, description="u_share: feedback torque budget as a share of T_max [-]"
     )
-    terminal_scale: NonNegative = Field(
+    terminal_scale: Annotated[float, Field(ge=0.0, le=1e3, allow_inf_nan=False)] = Field(
         default=10.0, description="terminal weight on the position errors, x Q [-]"
     )
 
 
-class ControllerOptions(BaseModel):
+class ControllerSettings(BaseModel):
+    """The controller options a service client sets (:class:`ControllerOptions` has them
+    all, with their law)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    rate: Annotated[float, Field(ge=10.0, le=1000.0, allow_inf_nan=False)] = Field(
+        default=100.0, description="controller rate f_c [Hz]"
+    )
+    integral: bool = Field(default=True, description="integral action on e_a and e_c")
+    anti_windup: Literal["conditional", "back_calculation", "none"] = "conditional"
+    governor: bool = Field(
+        default=True, description="re-time the reference; false: time-indexed (tau = t)"
+    )
+    adapt: bool = Field(default=True, description="estimate the plant's torque gain online")
+    steering_priority: bool = True
+
+
+class ControllerOptions(ControllerSettings):
     """Options of :class:`tracking.controller.TrackingController` and of :func:`tracking.gains`.
 
     Law (see :mod:`tracking.controller` and ``docs/tracking.md``):
@@ -88,23 +108,14 @@ class ControllerOptions(BaseModel):
       rate bound).
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    rate: Annotated[float, Field(ge=10.0, le=2000.0, allow_inf_nan=False)] = Field(
-        default=100.0, description="controller rate f_c [Hz]"
-    )
     weights: Weights = Field(default_factory=Weights)
-    integral: bool = True
-    anti_windup: Literal["conditional", "back_calculation", "none"] = "conditional"
     back_calculation_gain: Annotated[float, Field(ge=0.0, le=1e3, allow_inf_nan=False)] = Field(
         default=20.0, description="k_aw of back-calculation [1/s]"
     )
     reset_on_hold: bool = True
-    steering_priority: bool = True
     saturation_reserve: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = Field(
         default=0.3, description="share of T_max kept for the speed loop's correction [-]"
     )
-    governor: bool = True
     governor_gain: Annotated[float, Field(ge=0.0, le=1000.0, allow_inf_nan=False)] = Field(
         default=3.0, description="k_g [1/s]"
     )
@@ -123,7 +134,6 @@ class ControllerOptions(BaseModel):
     schedule_lead: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = Field(
         default=1.0, description="largest |tau_s - tau| [s]"
     )
-    adapt: bool = True
     estimator_forget_time: Annotated[float, Field(gt=0.0, le=100.0, allow_inf_nan=False)] = Field(
         default=3.0, description="T_forget of the estimator [s]"
     )
@@ -159,21 +169,25 @@ class PlantPerturbation(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    platform_mass_scale: Scale = 1.0
-    platform_inertia_scale: Scale = 1.0
-    wheel_radius_scale: Scale = 1.0
-    half_track_scale: Scale = 1.0
+    platform_mass_scale: Scale = Field(default=1.0, description="m1 factor [-]")
+    platform_inertia_scale: Scale = Field(default=1.0, description="J1 factor [-]")
+    wheel_radius_scale: Annotated[float, Field(ge=0.5, le=2.0, allow_inf_nan=False)] = Field(
+        default=1.0, description="r factor [-]"
+    )
+    half_track_scale: Annotated[float, Field(ge=0.5, le=2.0, allow_inf_nan=False)] = Field(
+        default=1.0, description="l factor [-]"
+    )
     com_offset_shift: Annotated[float, Field(ge=-1.0, le=1.0, allow_inf_nan=False)] = Field(
-        default=0.0, description="[m]"
+        default=0.0, description="added to a [m]"
     )
-    rolling_resistance: Annotated[float | None, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = Field(
-        default=None, description="C_rr of the plant [-]; None keeps the model's"
+    rolling_resistance: Annotated[float | None, Field(ge=0.0, le=0.5, allow_inf_nan=False)] = Field(
+        default=None, description="C_rr of the plant [-]; default: the planning model's"
     )
-    rolling_smoothing_speed: Annotated[float | None, Field(gt=0.0, le=1.0, allow_inf_nan=False)] = (
-        Field(default=None, description="v_s of the plant [m/s]; None keeps the model's")
-    )
+    rolling_smoothing_speed: Annotated[
+        float | None, Field(ge=1e-3, le=1.0, allow_inf_nan=False)
+    ] = Field(default=None, description="v_s of the plant [m/s]; default: the planning model's")
     viscous_friction: Annotated[float | None, Field(ge=0.0, le=100.0, allow_inf_nan=False)] = Field(
-        default=None, description="b of the plant [N m s/rad]; None keeps the model's"
+        default=None, description="b of the plant [N m s/rad]; default: the planning model's"
     )
 
     def apply(self, robot: RobotParams) -> RobotParams:
@@ -190,7 +204,39 @@ class PlantPerturbation(BaseModel):
         )
 
 
-class SimulationOptions(BaseModel):
+class SimulationSettings(BaseModel):
+    """The closed-loop simulation options a service client sets (:class:`SimulationOptions`
+    has them all)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    plant_step: Annotated[float, Field(ge=1e-4, le=0.01, allow_inf_nan=False)] = Field(
+        default=1e-3, description="RK4 step [s]"
+    )
+    settle_time: Annotated[float, Field(ge=0.0, le=30.0, allow_inf_nan=False)] = Field(
+        default=2.0,
+        description="run past the (re-timed) end of the plan; the final error is then [s]",
+    )
+    position_noise: Annotated[float, Field(ge=0.0, le=0.1, allow_inf_nan=False)] = Field(
+        default=0.0, description="std on x, y [m]"
+    )
+    measurement_delay: Annotated[float, Field(ge=0.0, le=0.2, allow_inf_nan=False)] = Field(
+        default=0.0, description="[s]"
+    )
+    seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = Field(
+        default=0, description="noise generator seed"
+    )
+    torque_loop: Literal["ideal", "srm"] = Field(
+        default="ideal",
+        description="ideal: the motors deliver the saturated command; srm: the switching-level "
+        "SRM drives (the plan_request's motor, else the default motor; 1 us step) are "
+        "co-simulated period by period and deliver their mean torque, about 0.2-0.3 s of "
+        "computation per simulated second; the closed loop may then simulate at most the "
+        "server's currents_max_duration (413 beyond)",
+    )
+
+
+class SimulationOptions(SimulationSettings):
     """Options of the closed-loop simulation (:func:`tracking.simulate.closed_loop`).
 
     plant_step: fixed RK4 step of the plant h_p [s] (rounded so that a whole number of steps
@@ -206,15 +252,7 @@ class SimulationOptions(BaseModel):
     (and is flagged ``diverged``) when the position error exceeds it [m].
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    plant_step: Annotated[float, Field(ge=1e-5, le=0.01, allow_inf_nan=False)] = 1e-3
-    settle_time: Annotated[float, Field(ge=0.0, le=60.0, allow_inf_nan=False)] = 2.0
     max_delay: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = 1.0
-    position_noise: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
-    measurement_delay: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)] = 0.0
-    seed: Annotated[int, Field(ge=0)] = 0
     divergence_distance: Annotated[float, Field(gt=0.0, le=1e3, allow_inf_nan=False)] = Field(
         default=5.0, description="stop the run when the position error exceeds this [m]"
     )
-    torque_loop: Literal["ideal", "srm"] = "ideal"

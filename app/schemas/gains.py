@@ -14,6 +14,7 @@ from pydantic import Field
 
 from app.schemas.common import RequestModel, ResponseModel
 from tracking.lqr import N_STATES
+from tracking.options import ControllerSettings, Weights
 
 #: largest number of gain values N * 2 * n_e a plan response carries (about 13 MB of JSON)
 MAX_GAIN_VALUES = 1_000_000
@@ -21,33 +22,14 @@ MAX_GAIN_VALUES = 1_000_000
 MAX_GAIN_ROWS = MAX_GAIN_VALUES // (2 * N_STATES)
 
 
-class WeightsIn(RequestModel):
-    """LQR weights by Bryson's rule: the error each state may reach [SI units]."""
-
-    along_track: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    cross_track: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    heading: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    speed: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    yaw_rate: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    along_track_integral: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    cross_track_integral: float | None = Field(default=None, ge=1e-5, le=10.0, allow_inf_nan=False)
-    torque_share: float | None = Field(
-        default=None, ge=1e-3, le=10.0, allow_inf_nan=False, description="of T_max [-]"
-    )
-    terminal_scale: float | None = Field(default=None, ge=0.0, le=1e3, allow_inf_nan=False)
+class WeightsIn(Weights, RequestModel):
+    """LQR weights by Bryson's rule: the error each state may reach [SI units]; a weight
+    left out keeps its default."""
 
 
-class ControllerIn(RequestModel):
+class ControllerIn(ControllerSettings, RequestModel):
     """Controller options (docs/tracking.md); defaults are the tested configuration."""
 
-    rate: float = Field(default=100.0, ge=10.0, le=1000.0, allow_inf_nan=False, description="[Hz]")
-    integral: bool = Field(default=True, description="integral action on e_a and e_c")
-    anti_windup: Literal["conditional", "back_calculation", "none"] = "conditional"
-    governor: bool = Field(
-        default=True, description="re-time the reference; false: time-indexed (tau = t)"
-    )
-    adapt: bool = Field(default=True, description="estimate the plant's torque gain online")
-    steering_priority: bool = True
     weights: WeightsIn | None = None
 
 

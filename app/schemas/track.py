@@ -9,7 +9,7 @@ perturbation, ``controller`` and ``simulation`` options. Out: ``closed_loop`` an
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -17,6 +17,7 @@ from app.schemas.common import MAX_ARRAY, Floats, PairColumns, RequestModel, Res
 from app.schemas.gains import ControllerIn
 from app.schemas.plan import PlanRequest, PlanResponse
 from app.schemas.robot import RobotOverride
+from tracking.options import PlantPerturbation, SimulationSettings
 
 _Column = Annotated[
     list[Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]],
@@ -78,69 +79,13 @@ class PlanIn(_PlanPart):
     torques: PlanTorquesIn
 
 
-class PlantIn(RequestModel):
+class PlantIn(PlantPerturbation, RequestModel):
     """How the simulated robot differs from the planning model; identity by default."""
 
-    platform_mass_scale: float = Field(
-        default=1.0, gt=0.0, le=10.0, allow_inf_nan=False, description="m1 factor [-]"
-    )
-    platform_inertia_scale: float = Field(
-        default=1.0, gt=0.0, le=10.0, allow_inf_nan=False, description="J1 factor [-]"
-    )
-    wheel_radius_scale: float = Field(
-        default=1.0, ge=0.5, le=2.0, allow_inf_nan=False, description="r factor [-]"
-    )
-    half_track_scale: float = Field(
-        default=1.0, ge=0.5, le=2.0, allow_inf_nan=False, description="l factor [-]"
-    )
-    com_offset_shift: float = Field(
-        default=0.0, ge=-1.0, le=1.0, allow_inf_nan=False, description="added to a [m]"
-    )
-    rolling_resistance: float | None = Field(
-        default=None,
-        ge=0.0,
-        le=0.5,
-        allow_inf_nan=False,
-        description="C_rr of the plant [-]; default: the planning model's",
-    )
-    rolling_smoothing_speed: float | None = Field(
-        default=None,
-        ge=1e-3,
-        le=1.0,
-        allow_inf_nan=False,
-        description="v_s of the plant [m/s]; default: the planning model's",
-    )
 
-
-class SimulationIn(RequestModel):
+class SimulationIn(SimulationSettings, RequestModel):
     """Closed-loop simulation options, the torque loop among them: ``ideal`` (the motor
     delivers the saturated command) or ``srm`` (the switching-level SRM drives in the loop)."""
-
-    plant_step: float = Field(
-        default=1e-3, ge=1e-4, le=0.01, allow_inf_nan=False, description="RK4 step [s]"
-    )
-    settle_time: float = Field(
-        default=2.0,
-        ge=0.0,
-        le=30.0,
-        allow_inf_nan=False,
-        description="run past the (re-timed) end of the plan; the final error is then [s]",
-    )
-    position_noise: float = Field(
-        default=0.0, ge=0.0, le=0.1, allow_inf_nan=False, description="std on x, y [m]"
-    )
-    measurement_delay: float = Field(
-        default=0.0, ge=0.0, le=0.2, allow_inf_nan=False, description="[s]"
-    )
-    seed: int = Field(default=0, ge=0, le=2**31 - 1, description="noise generator seed")
-    torque_loop: Literal["ideal", "srm"] = Field(
-        default="ideal",
-        description="ideal: the motors deliver the saturated command; srm: the switching-level "
-        "SRM drives (the plan_request's motor, else the default motor; 1 us step) are "
-        "co-simulated period by period and deliver their mean torque, about 0.2-0.3 s of "
-        "computation per simulated second; the closed loop may then simulate at most the "
-        "server's currents_max_duration (413 beyond)",
-    )
 
 
 class TrackRequest(RequestModel):

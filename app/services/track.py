@@ -36,7 +36,6 @@ from planners import PlanProblem, plan
 from planners.replan import RobotState, replan_body
 from tracking import (
     Gains,
-    PlantPerturbation,
     Reference,
     RunResult,
     SimulationOptions,
@@ -88,15 +87,9 @@ def build_track_task(
 
 
 def simulation_options(s: SimulationIn) -> SimulationOptions:
-    """The tracking package's options of a request's ``simulation``."""
-    return SimulationOptions(
-        plant_step=s.plant_step,
-        settle_time=s.settle_time,
-        position_noise=s.position_noise,
-        measurement_delay=s.measurement_delay,
-        seed=s.seed,
-        torque_loop=s.torque_loop,
-    )
+    """The tracking package's options of a request's ``simulation`` (its settings, the
+    other options at their defaults)."""
+    return SimulationOptions(**s.model_dump())
 
 
 def reference_of(p: PlanIn) -> Reference:
@@ -200,7 +193,7 @@ def run_track(
             )
     plan_seconds = time.perf_counter() - t0
     try:
-        plant = PlantPerturbation(**request.plant.model_dump(exclude_none=True)).apply(robot)
+        plant = request.plant.apply(robot)
     except ValidationError as exc:
         raise validation_problem(exc.errors(), prefix=("body", "plant")) from None
     copts = controller_options(request.controller)
