@@ -26,7 +26,7 @@ from app.workers.protocol import WorkerConfig
 from planners import PlanProblem, PlanResult, PlanStatus, plan
 from planners.checks import path_length
 from planners.mesh import mesh_intervals
-from planners.problem import LimitBounds
+from planners.problem import LimitBounds, Route
 
 log = logging.getLogger("app.plan")
 
@@ -112,10 +112,6 @@ def check_plan_size(problem: PlanProblem, max_intervals: int, max_samples: int) 
         )
 
 
-#: request fields that are not the planner's, or that :func:`resolve` turns into its own
-_NOT_PLANNER = frozenset({"currents", "gains", "time_limit", "profile", "robot", "motor", "limits"})
-
-
 def resolved_problem(
     request: PlanRequest,
     profiles: ProfileRegistry | None = None,
@@ -124,13 +120,15 @@ def resolved_problem(
     """The planner's problem of a request with its profile and overrides applied, and the
     name of its motor (a 422 problem for an unknown profile, an invalid robot or motor, a
     missing motor_torque and the planner's cross-field checks, e.g. waypoints closer than
-    1 cm; ``loc``: where the request sits in the body, e.g. ``("plan_request",)``)."""
+    1 cm; ``loc``: where the request sits in the body, e.g. ``("plan_request",)``). The
+    request's :class:`planners.problem.Route` fields are handed over as the validated
+    objects they are; only the problem's own checks run on them."""
     found = resolve(request, profiles, ("body", *loc))
-    body = request.model_dump(exclude=set(_NOT_PLANNER), exclude_none=True)
-    body["limits"] = found.limits
-    body["motor"] = found.motor
+    route = {name: getattr(request, name) for name in Route.model_fields}
     try:
-        problem = PlanProblem.from_request(body, robot=found.robot)
+        problem = PlanProblem.model_validate(
+            {**route, "limits": found.limits, "robot": found.robot, "motor": found.motor}
+        )
     except ValidationError as exc:
         raise validation_problem(exc.errors(), prefix=loc) from None
     return problem, found.motor_name
