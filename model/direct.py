@@ -60,6 +60,69 @@ def _interval_integrator(rtol: float, atol: float) -> ca.Function:
     return ca.Function("step", [x_start, q], [xf], ["x0", "p"], ["xf"])
 
 
+@dataclass(frozen=True)
+class _Grid:
+    """The integration grid of a direct simulation: the torque sample times ``ts`` (K,)
+    merged with the output times ``to`` (M,) into ``grid`` (G,), the torques (K, 2) and
+    their linear interpolation ``Tg`` (G, 2) on it, and the initial state ``x0`` (5,)."""
+
+    ts: FloatArray
+    T: FloatArray
+    x0: FloatArray
+    to: FloatArray
+    grid: FloatArray
+    Tg: FloatArray
+    tol: float
+
+    @classmethod
+    def of(
+        cls,
+        initial_state: ArrayLike,
+        t_samples: ArrayLike,
+        torques: ArrayLike,
+        t_out: ArrayLike | None,
+    ) -> _Grid:
+        """Checked inputs on their merged grid (ValueError naming the bad argument)."""
+        ts = np.asarray(t_samples, dtype=float)
+        T = np.asarray(torques, dtype=float)
+        x0 = np.asarray(initial_state, dtype=float).reshape(-1)
+        if ts.ndim != 1 or ts.size < 2:
+            raise ValueError("t_samples must be a 1-D array of at least 2 times")
+        if not np.all(np.isfinite(ts)) or not np.all(np.diff(ts) > 0):
+            raise ValueError("t_samples must be finite and strictly increasing")
+        if T.shape != (ts.size, NU) or not np.all(np.isfinite(T)):
+            raise ValueError(f"torques must be finite with shape ({ts.size}, 2), got {T.shape}")
+        if x0.shape != (NX,) or not np.all(np.isfinite(x0)):
+            raise ValueError("initial_state must be 5 finite numbers (x, y, psi, V, omega)")
+        to = ts.copy() if t_out is None else np.asarray(t_out, dtype=float).reshape(-1)
+        span = ts[-1] - ts[0]
+        tol = 1e-12 * max(1.0, abs(ts[-1]))
+        if to.size == 0 or not np.all(np.isfinite(to)):
+            raise ValueError("t_out must be a non-empty array of finite times")
+        if to.min() < ts[0] - tol or to.max() > ts[-1] + tol:
+            raise ValueError(f"t_out must lie inside [{ts[0]}, {ts[-1]}] (span {span} s)")
+        to = np.clip(to, ts[0], ts[-1])
+        grid = np.union1d(ts, to)
+        grid = grid[np.concatenate(([True], np.diff(grid) > tol))]
+        if grid.size - 1 > MAX_INTERVALS:
+            raise ValueError(f"too many integration intervals ({grid.size - 1} > {MAX_INTERVALS})")
+        Tg = np.column_stack([np.interp(grid, ts, T[:, j]) for j in range(NU)])
+        return cls(ts, T, x0, to, grid, Tg, tol)
+
+    @property
+    def h(self) -> FloatArray:
+        """The grid's interval lengths (G - 1,) [s]."""
+        return np.diff(self.grid)
+
+    def result(self, states_grid: FloatArray) -> DirectResult:
+        """The :class:`DirectResult` on the output times from the states on the grid
+        (G, 5): the output times picked out of the merged grid (exact matches up to tol)."""
+        idx = np.clip(np.searchsorted(self.grid, self.to - self.tol), 0, self.grid.size - 1)
+        T = self.T
+        torques_out = np.column_stack([np.interp(self.to, self.ts, T[:, j]) for j in range(NU)])
+        return DirectResult(t=self.to, states=states_grid[idx], torques=torques_out)
+
+
 def simulate(
     params: RobotParams,
     initial_state: ArrayLike,
@@ -83,43 +146,13 @@ def simulate(
     Returns:
         :class:`DirectResult` on ``t_out``.
     """
-    ts = np.asarray(t_samples, dtype=float)
-    T = np.asarray(torques, dtype=float)
-    x0 = np.asarray(initial_state, dtype=float).reshape(-1)
-    if ts.ndim != 1 or ts.size < 2:
-        raise ValueError("t_samples must be a 1-D array of at least 2 times")
-    if not np.all(np.isfinite(ts)) or not np.all(np.diff(ts) > 0):
-        raise ValueError("t_samples must be finite and strictly increasing")
-    if T.shape != (ts.size, NU) or not np.all(np.isfinite(T)):
-        raise ValueError(f"torques must be finite with shape ({ts.size}, 2), got {T.shape}")
-    if x0.shape != (NX,) or not np.all(np.isfinite(x0)):
-        raise ValueError("initial_state must be 5 finite numbers (x, y, psi, V, omega)")
-    to = ts.copy() if t_out is None else np.asarray(t_out, dtype=float).reshape(-1)
-    span = ts[-1] - ts[0]
-    tol = 1e-12 * max(1.0, abs(ts[-1]))
-    if to.size == 0 or not np.all(np.isfinite(to)):
-        raise ValueError("t_out must be a non-empty array of finite times")
-    if to.min() < ts[0] - tol or to.max() > ts[-1] + tol:
-        raise ValueError(f"t_out must lie inside [{ts[0]}, {ts[-1]}] (span {span} s)")
-    to = np.clip(to, ts[0], ts[-1])
-
-    grid = np.union1d(ts, to)
-    grid = grid[np.concatenate(([True], np.diff(grid) > tol))]
-    if grid.size - 1 > MAX_INTERVALS:
-        raise ValueError(f"too many integration intervals ({grid.size - 1} > {MAX_INTERVALS})")
-    Tg = np.column_stack([np.interp(grid, ts, T[:, j]) for j in range(NU)])
-    h = np.diff(grid)
-    n = h.size
+    g = _Grid.of(initial_state, t_samples, torques, t_out)
+    h, n = g.h, g.h.size
     pvec = params.vector()
-    pcols = np.vstack([Tg[:-1].T, Tg[1:].T, h[None, :], np.repeat(pvec[:, None], n, axis=1)])
+    pcols = np.vstack([g.Tg[:-1].T, g.Tg[1:].T, h[None, :], np.repeat(pvec[:, None], n, axis=1)])
     F = _interval_integrator(rtol, atol).mapaccum("chain", n, ["x0"], ["xf"])
-    xf = np.asarray(F(x0=x0, p=pcols)["xf"], dtype=float)
-    states_grid = np.vstack([x0, xf.T])
-    # pick the requested output times out of the merged grid (exact matches up to tol)
-    idx = np.clip(np.searchsorted(grid, to - tol), 0, grid.size - 1)
-    states = states_grid[idx]
-    torques_out = np.column_stack([np.interp(to, ts, T[:, j]) for j in range(NU)])
-    return DirectResult(t=to, states=states, torques=torques_out)
+    xf = np.asarray(F(x0=g.x0, p=pcols)["xf"], dtype=float)
+    return g.result(np.vstack([g.x0, xf.T]))
 
 
 def interval_end_states(
@@ -247,27 +280,10 @@ def simulate_fixed_step(
     against CVODES at rtol 1e-10 it differs by micrometres over the scenario suite's plans
     (``tests/model/test_direct_fixed_step.py``).
     """
-    ts = np.asarray(t_samples, dtype=float)
-    T = np.asarray(torques, dtype=float)
-    x0 = np.asarray(initial_state, dtype=float).reshape(-1)
-    if ts.ndim != 1 or ts.size < 2 or not np.all(np.diff(ts) > 0):
-        raise ValueError("t_samples must be a strictly increasing 1-D array of >= 2 times")
-    if T.shape != (ts.size, NU) or x0.shape != (NX,):
-        raise ValueError("torques must have shape (K, 2) and initial_state shape (5,)")
-    to = ts.copy() if t_out is None else np.asarray(t_out, dtype=float).reshape(-1)
-    tol = 1e-12 * max(1.0, abs(ts[-1]))
-    if to.size == 0 or to.min() < ts[0] - tol or to.max() > ts[-1] + tol:
-        raise ValueError(f"t_out must lie inside [{ts[0]}, {ts[-1]}]")
-    to = np.clip(to, ts[0], ts[-1])
-    grid = np.union1d(ts, to)
-    grid = grid[np.concatenate(([True], np.diff(grid) > tol))]
-    if grid.size - 1 > MAX_INTERVALS:
-        raise ValueError(f"too many integration intervals ({grid.size - 1} > {MAX_INTERVALS})")
-    Tg = np.column_stack([np.interp(grid, ts, T[:, j]) for j in range(NU)])
-    h = np.diff(grid)
-    n = h.size
+    g = _Grid.of(initial_state, t_samples, torques, t_out)
+    h, n = g.h, g.h.size
     substeps = _steps(max(1, int(np.ceil(float(h.max()) / max_step - 1e-9))))
-    pcols = np.vstack([Tg[:-1].T, Tg[1:].T, h[None, :]])
+    pcols = np.vstack([g.Tg[:-1].T, g.Tg[1:].T, h[None, :]])
     # chained in chunks of one cached length (a mapaccum of n steps costs a build per n);
     # the last chunk is padded with intervals of zero length, which leave the state alone
     F = _rk4_chain(substeps, _key(params))
@@ -277,13 +293,10 @@ def simulate_fixed_step(
         fill = np.repeat(pcols[:, -1:], pad, axis=1)
         fill[2 * NU] = 0.0
         pcols = np.hstack([pcols, fill])
-    xs = [x0[:, None]]
-    x = x0
+    xs = [g.x0[:, None]]
+    x = g.x0
     for c in range(chunks):
         out = np.asarray(F(x, pcols[:, c * RK4_CHUNK : (c + 1) * RK4_CHUNK]), dtype=float)
         xs.append(out)
         x = out[:, -1]
-    states_grid = np.hstack(xs)[:, : n + 1].T
-    idx = np.clip(np.searchsorted(grid, to - tol), 0, grid.size - 1)
-    torques_out = np.column_stack([np.interp(to, ts, T[:, j]) for j in range(NU)])
-    return DirectResult(t=to, states=states_grid[idx], torques=torques_out)
+    return g.result(np.hstack(xs)[:, : n + 1].T)
