@@ -16,7 +16,7 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
-from app.api.openapi import build_openapi
+from app.api.openapi_document import build_openapi
 from app.api.problems import install_handlers
 from app.api.routes import (
     export,
