@@ -35,11 +35,11 @@ from app.core.config import Settings, get_settings
 from app.core.logging import configure_logging
 from app.core.metrics import Metrics
 from app.core.middleware import RequestContextMiddleware
-from app.services import currents as srm
 from app.services.profiles import ProfileRegistry, load_profiles
 from app.services.robot import robot_info
 from app.workers.pool import WorkerPool
 from app.workers.protocol import Outcome, Task, WorkerConfig
+from model.srm import default_motor
 
 log = logging.getLogger("app.main")
 
@@ -57,7 +57,7 @@ DESCRIPTION = (
 def worker_config(settings: Settings, loaded: ProfileRegistry | None = None) -> WorkerConfig:
     """The part of the settings the workers need (and the motors of the profiles ``loaded``
     other than the default one, whose envelopes they compute while warming up)."""
-    default = srm.default_motor()
+    default = default_motor()
     motors = {p.motor for p in loaded.values()} if loaded else set()
     motors.discard(default)
     return WorkerConfig(

@@ -52,9 +52,8 @@ class ProfileOut(ResponseModel):
         "motor.bus_voltage, motor.magnetics.max_current"
     )
     robot: dict[str, Parameter] = Field(description="robot parameters (GET /v1/robot names)")
-    motor: dict[str, Parameter] | None = Field(
-        description="motor parameters, nested groups joined with '.' (e.g. magnetics.kind); "
-        "null when the SRM drive model is not installed"
+    motor: dict[str, Parameter] = Field(
+        description="motor parameters, nested groups joined with '.' (e.g. magnetics.kind)"
     )
     limits: dict[str, Parameter] = Field(
         description="the default limits (those of LimitsIn the profile gives)"

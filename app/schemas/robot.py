@@ -173,4 +173,4 @@ class RobotInfo(ResponseModel):
     """The default robot and motor profiles the service plans and simulates with."""
 
     robot: Profile
-    motor: Profile | None = Field(description="null when the SRM drive model is not installed")
+    motor: Profile

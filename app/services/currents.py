@@ -1,20 +1,14 @@
 """Adapter between the service and the SRM drive simulation of :mod:`model.srm`.
 
-All the service knows of the drive model is here: whether it is installed, the default motor
-profile, and :func:`simulate_currents`, which runs ``simulate_drives`` along motor torque
-references and motor speeds and shapes its :class:`DriveResult` into the ``currents`` object
-of the API (:class:`app.schemas.plan.CurrentsOut`). The drive model is imported lazily (it
-compiles Numba kernels), so a service without it still plans; ``currents`` is then ``null``
-with a warning.
+All the service knows of the drive model is here: the default motor's name and
+:func:`simulate_currents`, which runs ``simulate_drives`` along motor torque references and
+motor speeds and shapes its :class:`DriveResult` into the ``currents`` object of the API
+(:class:`app.schemas.plan.CurrentsOut`).
 """
 
 from __future__ import annotations
 
-import json
 import math
-from collections.abc import Callable
-from functools import cache
-from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -22,54 +16,18 @@ from numpy.typing import NDArray
 
 from app.schemas.plan import CurrentsOptions
 from app.services.columns import col, cols, scalar
+from app.services.robot import model_data
 from model.params import RobotParams
+from model.srm import MotorParams, default_motor, simulate_drives
 
 #: the number type of the current and torque columns: float32 keeps 7 significant digits
 #: (far below the hysteresis band) and halves the size of the JSON
 CURRENT_DTYPE = np.float32
 
 
-@cache
-def _drive_api() -> tuple[Callable[..., Any], Callable[[], Any]] | None:
-    """(simulate_drives, default_motor) from :mod:`model.srm`, or None if not installed."""
-    try:
-        from model.srm import default_motor as motor_factory
-        from model.srm import simulate_drives
-    except ImportError:
-        return None
-    return simulate_drives, motor_factory
-
-
-def available() -> bool:
-    """Whether the SRM drive simulation can be used."""
-    return _drive_api() is not None
-
-
-def default_motor() -> Any | None:
-    """The default :class:`model.srm.MotorParams`, or None without the drive model."""
-    api = _drive_api()
-    return None if api is None else api[1]()
-
-
-@cache
-def motor_profile_data() -> dict[str, Any]:
-    """The default motor profile file ``model/data/default_motor.json`` (empty if absent)."""
-    try:
-        text = resources.files("model").joinpath("data/default_motor.json").read_text("utf-8")
-    except OSError:
-        return {}
-    data: dict[str, Any] = json.loads(text)
-    return data
-
-
-def motor_name() -> str:
-    """Name of the default motor profile."""
-    return default_motor_name()
-
-
 def default_motor_name() -> str:
     """Name of the default motor (``model/data/default_motor.json``)."""
-    return str(motor_profile_data().get("name", "default"))
+    return str(model_data("default_motor.json").get("name", "default"))
 
 
 def effective_period(duration: float, options: CurrentsOptions, server_cap: int) -> float:
@@ -99,7 +57,7 @@ def _pair_cols(values: NDArray[Any]) -> dict[str, NDArray[Any]]:
 
 def simulate_currents(
     robot: RobotParams,
-    motor: Any | None,
+    motor: MotorParams | None,
     t: NDArray[Any],
     torque_left: NDArray[Any],
     torque_right: NDArray[Any],
@@ -128,10 +86,6 @@ def simulate_currents(
     Returns:
         (the ``currents`` object or None, warnings).
     """
-    api = _drive_api()
-    if api is None:
-        return None, ["currents skipped: the SRM drive model is not installed"]
-    simulate_drives, motor_factory = api
     duration = float(t[-1] - t[0])
     if duration > max_duration:
         return None, [
@@ -146,7 +100,7 @@ def simulate_currents(
             f"{period:.4g} s by the bucket cap"
         )
     if motor is None:
-        motor = motor_factory()
+        motor = default_motor()
     res = simulate_drives(
         robot,
         motor,

@@ -75,7 +75,7 @@ class Profile:
     def motor_name(self) -> str:
         """The name the currents report: the default motor's, or this profile's when it
         changes the motor."""
-        return self.name if self.motor_override else srm.motor_name()
+        return self.name if self.motor_override else srm.default_motor_name()
 
 
 class ProfileRegistry(Mapping[str, Profile]):
@@ -337,7 +337,7 @@ def profile_out(profile: Profile) -> dict[str, Any]:
             *_dotted("motor.", profile.motor_override),
         ],
         "robot": flatten(profile.robot),
-        "motor": flatten(profile.motor) if srm.available() else None,
+        "motor": flatten(profile.motor),
         "limits": _limits_out(profile.limits),
         "provenance": dict(profile.provenance),
     }

@@ -12,9 +12,9 @@ from pydantic import BaseModel, ValidationError
 
 from app.core.errors import ProblemError
 from app.schemas.robot import RobotOverride
-from app.services import currents as srm
 from app.services.validation import validation_problem
 from model.params import RobotParams, default_robot
+from model.srm import default_motor
 
 
 def robot_for(override: RobotOverride | None, field: str = "robot") -> RobotParams:
@@ -66,7 +66,9 @@ def parameter(value: Any, description: str) -> dict[str, Any]:
     }
 
 
-def _file(name: str) -> dict[str, Any]:
+@cache
+def model_data(name: str) -> dict[str, Any]:
+    """The profile file ``model/data/<name>`` (empty if absent)."""
     try:
         text = resources.files("model").joinpath(f"data/{name}").read_text("utf-8")
     except OSError:
@@ -93,31 +95,27 @@ _DERIVED = {
 def robot_info() -> dict[str, Any]:
     """The body of ``GET /v1/robot``: default robot and motor with units and descriptions."""
     robot = default_robot()
-    data = _file("default_robot.json")
-    info: dict[str, Any] = {
-        "robot": {
-            "name": str(data.get("name", "default")),
-            "description": str(data.get("description", "")),
-            "parameters": flatten(robot),
-            "derived": {
-                k: {"value": float(getattr(robot, k)), "unit": u, "description": d}
-                for k, (u, d) in _DERIVED.items()
-            },
-            "provenance": _strings(data.get("provenance")),
-        },
-        "motor": None,
+    derived = {
+        k: {"value": float(getattr(robot, k)), "unit": u, "description": d}
+        for k, (u, d) in _DERIVED.items()
     }
-    motor = srm.default_motor()
-    if isinstance(motor, BaseModel):
-        mdata = srm.motor_profile_data()
-        info["motor"] = {
-            "name": str(mdata.get("name", "default")),
-            "description": str(mdata.get("description", "")),
-            "parameters": flatten(motor),
-            "derived": {},
-            "provenance": _strings(mdata.get("provenance")),
-        }
-    return info
+    return {
+        "robot": _profile_info(model_data("default_robot.json"), robot, derived),
+        "motor": _profile_info(model_data("default_motor.json"), default_motor(), {}),
+    }
 
 
-__all__ = ["ProblemError", "flatten", "robot_for", "robot_info", "unit_of"]
+def _profile_info(
+    data: dict[str, Any], params: BaseModel, derived: dict[str, Any]
+) -> dict[str, Any]:
+    """One profile of ``GET /v1/robot`` from its file's data and its parameters."""
+    return {
+        "name": str(data.get("name", "default")),
+        "description": str(data.get("description", "")),
+        "parameters": flatten(params),
+        "derived": derived,
+        "provenance": _strings(data.get("provenance")),
+    }
+
+
+__all__ = ["ProblemError", "flatten", "model_data", "robot_for", "robot_info", "unit_of"]

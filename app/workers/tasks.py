@@ -11,11 +11,20 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import orjson
 
 from app.core.errors import ProblemError, internal_error
 from app.core.logging import request_id_var
+from app.schemas.plan import PlanRequest
+from app.services.direct import run_simulate
+from app.services.exports import run_export
+from app.services.inverse import run_inverse
+from app.services.planning import build_plan_task, run_plan
+from app.services.track import run_track
 from app.workers.protocol import Outcome, Task, WorkerConfig
+from planners import warm_up as build_structures
+from planners.envelope import envelope_limits
 
 log = logging.getLogger("app.worker")
 
@@ -23,36 +32,6 @@ TaskFn = Callable[[Any, float, WorkerConfig], tuple[dict[str, Any], dict[str, An
 
 #: orjson options: NumPy arrays written natively (float32 columns keep their short form)
 JSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
-
-
-def _plan(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
-    from app.services.planning import run_plan
-
-    return run_plan(payload, time_limit, config)
-
-
-def _export(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
-    from app.services.exports import run_export
-
-    return run_export(payload, time_limit, config)
-
-
-def _simulate(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
-    from app.services.direct import run_simulate
-
-    return run_simulate(payload, time_limit, config)
-
-
-def _inverse(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
-    from app.services.inverse import run_inverse
-
-    return run_inverse(payload, time_limit, config)
-
-
-def _track(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
-    from app.services.track import run_track
-
-    return run_track(payload, time_limit, config)
 
 
 def _sleep(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
@@ -64,8 +43,6 @@ def _sleep(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[
 
 def _alloc(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[str, Any], Any]:
     """Test task: hold ``payload`` MB of touched memory for a second (the memory watch)."""
-    import numpy as np
-
     block = np.ones(int(float(payload) * 1e6 / 8))
     time.sleep(1.0)
     return {"allocated_mb": float(block.nbytes) / 1e6}, {}
@@ -82,11 +59,11 @@ def _crash(payload: Any, time_limit: float, config: WorkerConfig) -> tuple[dict[
 
 
 TASKS: dict[str, TaskFn] = {
-    "plan": _plan,
-    "export": _export,
-    "simulate": _simulate,
-    "inverse": _inverse,
-    "track": _track,
+    "plan": run_plan,
+    "export": run_export,
+    "simulate": run_simulate,
+    "inverse": run_inverse,
+    "track": run_track,
 }
 TEST_TASKS: dict[str, TaskFn] = {"sleep": _sleep, "crash": _crash, "alloc": _alloc}
 
@@ -134,9 +111,6 @@ WARMUP_REQUEST: dict[str, Any] = {
 def warm_up(config: WorkerConfig) -> dict[str, Any]:
     """Solve the tiny plan (builds its solver, compiles the SRM kernels), build the planner's
     NLPs and compute the torque-speed envelopes of the profiles' motors: readiness info."""
-    from app.schemas.plan import PlanRequest
-    from app.services.planning import build_plan_task
-
     t0 = time.perf_counter()
     ok = False
     try:
@@ -150,8 +124,6 @@ def warm_up(config: WorkerConfig) -> dict[str, Any]:
     t1 = time.perf_counter()
     built = 0
     if ok:
-        from planners import warm_up as build_structures
-
         try:
             # the NLPs of every span size for the common families: requests only solve
             built = build_structures()
@@ -159,8 +131,6 @@ def warm_up(config: WorkerConfig) -> dict[str, Any]:
             log.exception("building the planner's NLPs raised")
     t2 = time.perf_counter()
     if ok and config.profile_motors:
-        from planners.envelope import envelope_limits
-
         for motor in config.profile_motors:
             try:
                 envelope_limits(motor)  # memoised per motor (model.srm.envelope)

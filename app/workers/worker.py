@@ -10,9 +10,11 @@ pipe closes.
 from __future__ import annotations
 
 import gc
+import logging
 import os
 import signal
 
+from app.core.logging import configure_logging
 from app.workers.channel import WorkerEnd
 from app.workers.protocol import WorkerConfig
 
@@ -28,11 +30,10 @@ def worker_main(conn: WorkerEnd, worker_id: int, config: WorkerConfig) -> None:
     # workers itself, so they ignore SIGINT and keep SIGTERM's default.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-    from app.core.logging import configure_logging
-
     configure_logging(config.log_level)
-    import logging
-
+    # imported here, after the thread variables are set: the task modules load SciPy, whose
+    # own OpenBLAS reads OPENBLAS_NUM_THREADS as it loads (the service process, which imports
+    # this module for worker_main, never needs the task functions)
     from app.workers.tasks import run_task, warm_up
 
     log = logging.getLogger("app.worker")
