@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from pydantic import BaseModel
+
 from app.schemas.common import Problem
 
 _DESCRIPTIONS: dict[int, str] = {
@@ -33,3 +35,12 @@ def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
 
 #: the errors every POST that runs in the worker pool can answer
 WORKER_ERRORS = problem_responses(413, 422, 500, 503)
+
+
+def worker_operation(answer: type[BaseModel], description: str) -> dict[str, Any]:
+    """The route arguments of a POST that runs in the worker pool: its 200 ``answer`` model
+    (documented only: the worker's JSON bytes are sent as they are) and the worker errors."""
+    return {
+        "response_model": None,
+        "responses": {200: {"model": answer, "description": description}, **WORKER_ERRORS},
+    }

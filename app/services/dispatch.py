@@ -67,7 +67,7 @@ def _problem_of(outcome: Outcome) -> ProblemError:
     return ProblemError(code, status, detail, outcome.headers, **p)
 
 
-async def run_task(
+async def run_in_pool(
     pool: WorkerPool,
     settings: Settings,
     kind: str,

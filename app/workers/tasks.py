@@ -68,8 +68,9 @@ TASKS: dict[str, TaskFn] = {
 TEST_TASKS: dict[str, TaskFn] = {"sleep": _sleep, "crash": _crash, "alloc": _alloc}
 
 
-def run_task(task: Task, config: WorkerConfig) -> Outcome:
-    """Run one task; never raises (errors become problem outcomes, logged with the id)."""
+def outcome_of(task: Task, config: WorkerConfig) -> Outcome:
+    """Run one task and wrap its result or error in an outcome; never raises (errors become
+    problem outcomes, logged with the request id)."""
     token = request_id_var.set(task.request_id)
     t0 = time.perf_counter()
     try:
@@ -115,7 +116,7 @@ def warm_up(config: WorkerConfig) -> dict[str, Any]:
     ok = False
     try:
         task = build_plan_task(PlanRequest.model_validate(WARMUP_REQUEST))
-        outcome = run_task(Task("plan", task, time_limit=120.0, request_id="warmup"), config)
+        outcome = outcome_of(Task("plan", task, time_limit=120.0, request_id="warmup"), config)
         ok = outcome.ok
         if not ok:
             log.error("warm-up plan failed", extra={"problem": outcome.problem})

@@ -34,7 +34,7 @@ def worker_main(conn: WorkerEnd, worker_id: int, config: WorkerConfig) -> None:
     # imported here, after the thread variables are set: the task modules load SciPy, whose
     # own OpenBLAS reads OPENBLAS_NUM_THREADS as it loads (the service process, which imports
     # this module for worker_main, never needs the task functions)
-    from app.workers.tasks import run_task, warm_up
+    from app.workers.tasks import outcome_of, warm_up
 
     log = logging.getLogger("app.worker")
     info = warm_up(config) if config.warmup else {"warmup_ok": True, "warmup_seconds": 0.0}
@@ -53,7 +53,7 @@ def worker_main(conn: WorkerEnd, worker_id: int, config: WorkerConfig) -> None:
             break
         if task is None:
             break
-        outcome = run_task(task, config)
+        outcome = outcome_of(task, config)
         try:
             conn.send(outcome)
         except (BrokenPipeError, OSError):

@@ -7,7 +7,7 @@ from fastapi import APIRouter
 from starlette.responses import Response
 
 from app.api.deps import ProfilesDep, RuntimeDep
-from app.api.responses import WORKER_ERRORS
+from app.api.responses import worker_operation
 from app.schemas.export import (
     ExportRequest,
     Ros2ExportRequest,
@@ -15,7 +15,7 @@ from app.schemas.export import (
     Vda5050ExportRequest,
     Vda5050ExportResponse,
 )
-from app.services.dispatch import run_task
+from app.services.dispatch import run_in_pool
 from app.services.exports import build_export_task
 
 router = APIRouter(tags=["export"])
@@ -25,14 +25,13 @@ async def _export(body: ExportRequest, rt: RuntimeDep, profiles: ProfilesDep) ->
     settings = rt.settings
     task = build_export_task(body, settings.max_plan_intervals, settings.max_samples, profiles)
     limit = rt.settings.capped_time_limit(body.time_limit)
-    return await run_task(rt.pool, rt.settings, "export", task, limit, currents=False)
+    return await run_in_pool(rt.pool, rt.settings, "export", task, limit, currents=False)
 
 
 @router.post(
     "/v1/plan/export/vda5050",
     operation_id="export_vda5050",
-    response_model=None,
-    responses={200: {"model": Vda5050ExportResponse, "description": "the order"}, **WORKER_ERRORS},
+    **worker_operation(Vda5050ExportResponse, "the order"),
     summary="Plan, as a VDA 5050 order with NURBS edge trajectories",
     description=(
         "The plan of POST /v1/plan as a VDA 5050 2.0 order: a node per waypoint, an edge per "
@@ -51,8 +50,7 @@ async def export_vda5050(
 @router.post(
     "/v1/plan/export/ros2",
     operation_id="export_ros2",
-    response_model=None,
-    responses={200: {"model": Ros2ExportResponse, "description": "the messages"}, **WORKER_ERRORS},
+    **worker_operation(Ros2ExportResponse, "the messages"),
     summary="Plan, as ROS 2 nav_msgs/Path and trajectory_msgs/JointTrajectory",
     description=(
         "The plan of POST /v1/plan as ROS 2 messages in JSON (the .msg field names): a "

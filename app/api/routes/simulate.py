@@ -6,10 +6,10 @@ from fastapi import APIRouter
 from starlette.responses import Response
 
 from app.api.deps import RuntimeDep
-from app.api.responses import WORKER_ERRORS
+from app.api.responses import worker_operation
 from app.schemas.simulate import SimulateRequest, SimulateResponse
 from app.services.direct import build_simulate_task
-from app.services.dispatch import run_task
+from app.services.dispatch import run_in_pool
 
 router = APIRouter(tags=["model"])
 
@@ -17,8 +17,7 @@ router = APIRouter(tags=["model"])
 @router.post(
     "/v1/simulate",
     operation_id="simulate",
-    response_model=None,
-    responses={200: {"model": SimulateResponse, "description": "the trajectory"}, **WORKER_ERRORS},
+    **worker_operation(SimulateResponse, "the trajectory"),
     summary="Direct problem: trajectory from motor torque samples",
 )
 async def simulate(body: SimulateRequest, rt: RuntimeDep) -> Response:
@@ -27,4 +26,4 @@ async def simulate(body: SimulateRequest, rt: RuntimeDep) -> Response:
     task = build_simulate_task(body, rt.settings.max_samples)
     limit = rt.settings.solver_time_limit
     currents = task.currents is not None
-    return await run_task(rt.pool, rt.settings, "simulate", task, limit, currents=currents)
+    return await run_in_pool(rt.pool, rt.settings, "simulate", task, limit, currents=currents)

@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query
 from starlette.responses import Response
 
 from app.api.deps import RuntimeDep
-from app.services.dispatch import run_task
+from app.services.dispatch import run_in_pool
 
 router = APIRouter(include_in_schema=False)
 
@@ -17,7 +17,7 @@ router = APIRouter(include_in_schema=False)
 @router.post("/_test/sleep")
 async def sleep(rt: RuntimeDep, seconds: float = Query(ge=0.0, le=600.0)) -> Response:
     """Hold one worker for ``seconds``."""
-    return await run_task(rt.pool, rt.settings, "sleep", seconds, rt.settings.solver_time_limit)
+    return await run_in_pool(rt.pool, rt.settings, "sleep", seconds, rt.settings.solver_time_limit)
 
 
 @router.post("/_test/crash")
@@ -25,11 +25,11 @@ async def crash(
     rt: RuntimeDep, how: Literal["segfault", "kill", "exit"] = Query(default="segfault")
 ) -> Response:
     """Make the worker that takes this task die."""
-    return await run_task(rt.pool, rt.settings, "crash", how, rt.settings.solver_time_limit)
+    return await run_in_pool(rt.pool, rt.settings, "crash", how, rt.settings.solver_time_limit)
 
 
 @router.post("/_test/alloc")
 async def alloc(rt: RuntimeDep, mb: float = Query(ge=0.0, le=65536.0)) -> Response:
     """Make the worker that takes this task hold ``mb`` MB for a second."""
     limit = rt.settings.solver_time_limit
-    return await run_task(rt.pool, rt.settings, "alloc", mb, limit, currents=False)
+    return await run_in_pool(rt.pool, rt.settings, "alloc", mb, limit, currents=False)

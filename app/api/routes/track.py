@@ -6,9 +6,9 @@ from fastapi import APIRouter
 from starlette.responses import Response
 
 from app.api.deps import ProfilesDep, RuntimeDep
-from app.api.responses import WORKER_ERRORS
+from app.api.responses import worker_operation
 from app.schemas.track import TrackRequest, TrackResponse
-from app.services.dispatch import run_task
+from app.services.dispatch import run_in_pool
 from app.services.track import build_track_task
 
 router = APIRouter(tags=["track"])
@@ -17,8 +17,7 @@ router = APIRouter(tags=["track"])
 @router.post(
     "/v1/track",
     operation_id="track",
-    response_model=None,
-    responses={200: {"model": TrackResponse, "description": "both runs"}, **WORKER_ERRORS},
+    **worker_operation(TrackResponse, "both runs"),
     summary="Closed-loop tracking of a plan on a plant that differs from the model",
 )
 async def track(body: TrackRequest, rt: RuntimeDep, profiles: ProfilesDep) -> Response:
@@ -30,4 +29,4 @@ async def track(body: TrackRequest, rt: RuntimeDep, profiles: ProfilesDep) -> Re
         body.plan_request.time_limit if body.plan_request is not None else None
     )
     srm = body.simulation.torque_loop == "srm"  # the SRM drives in the loop
-    return await run_task(rt.pool, rt.settings, "track", task, limit, currents=srm)
+    return await run_in_pool(rt.pool, rt.settings, "track", task, limit, currents=srm)
