@@ -56,7 +56,7 @@ DESCRIPTION = (
 
 def worker_config(settings: Settings, loaded: ProfileRegistry | None = None) -> WorkerConfig:
     """The part of the settings the workers need (and the motors of the profiles ``loaded``
-    other than the default one, whose envelopes they compute while warming up)."""
+    other than the default one, whose torque-speed envelopes they compute while warming up)."""
     default = default_motor()
     motors = {p.motor for p in loaded.values()} if loaded else set()
     motors.discard(default)

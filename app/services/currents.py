@@ -18,7 +18,7 @@ from app.schemas.plan import CurrentsOptions
 from app.services.columns import col, cols, scalar
 from app.services.robot import model_data
 from model.params import RobotParams
-from model.srm import MotorParams, default_motor, simulate_drives
+from model.srm import DriveResult, MotorParams, default_motor, simulate_drives
 
 #: the number type of the current and torque columns: float32 keeps 7 significant digits
 #: (far below the hysteresis band) and halves the size of the JSON
@@ -77,7 +77,8 @@ def simulate_currents(
         motor: the motor (:class:`model.srm.MotorParams`); None for the default profile.
         t: (K,) sample times [s]; torque_*: (K,) motor torque references [N m];
             motor_speed_*: (K,) motor speeds [rad/s].
-        options: output period, bucket cap and envelope flag of the request.
+        options: output period, bucket cap and the request's ``envelope`` flag (also the
+            per-bucket min/max phase currents and torques: :func:`phase_extremes`).
         max_duration: longest run simulated [s]; longer ones are skipped with a warning.
         max_buckets: the server's cap on buckets per phase.
         parallel: simulate the two motors in two threads.
@@ -140,10 +141,20 @@ def simulate_currents(
             for k, side in enumerate(("left", "right"))
         },
     }
-    if options.envelope:
-        out["current_min"] = _phase_cols(np.asarray(res.phase_current_min))
-        out["current_max"] = _phase_cols(np.asarray(res.phase_current_max))
-        out["torque_mean"] = _pair_cols(np.asarray(res.torque_mean))
-        out["torque_min"] = _pair_cols(np.asarray(res.torque_min))
-        out["torque_max"] = _pair_cols(np.asarray(res.torque_max))
+    with_extremes = options.envelope  # the API's name for the min/max option
+    if with_extremes:
+        out.update(phase_extremes(res))
     return out, warnings
+
+
+def phase_extremes(res: DriveResult) -> dict[str, Any]:
+    """The per-bucket min and max phase currents and the mean, min and max EM torques of a
+    drive simulation (the fields ``currents.envelope`` adds; not the torque-speed envelope
+    of ``limits.motor_envelope``)."""
+    return {
+        "current_min": _phase_cols(np.asarray(res.phase_current_min)),
+        "current_max": _phase_cols(np.asarray(res.phase_current_max)),
+        "torque_mean": _pair_cols(np.asarray(res.torque_mean)),
+        "torque_min": _pair_cols(np.asarray(res.torque_min)),
+        "torque_max": _pair_cols(np.asarray(res.torque_max)),
+    }

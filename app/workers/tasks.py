@@ -136,7 +136,7 @@ def warm_up(config: WorkerConfig) -> dict[str, Any]:
             try:
                 envelope_limits(motor)  # memoised per motor (model.srm.envelope)
             except Exception:
-                log.exception("a profile motor's envelope raised")
+                log.exception("a profile motor's torque-speed envelope raised")
     return {
         "warmup_ok": ok,
         "warmup_seconds": time.perf_counter() - t0,
