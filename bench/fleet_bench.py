@@ -25,8 +25,8 @@ C. HTTP end to end (client side, ``python -m app`` on loopback, one worker): the
    ``square-4m`` and ``long-route-30`` (``currents: false``, p50 of 10) and of ``square-4m``
    with currents; ``time_limit: 0.2`` on the N = 200 routes.
 
-Machines of this kind differ in speed, so every time target of the fleet issue is judged as a
-ratio to TOPP-RA's compute time on the same waypoints in the same run (the issue's seconds are
+Machines of this kind differ in speed, so every time target of the fleet is judged as a ratio
+to TOPP-RA's compute time on the same waypoints in the same run (the targets' seconds are
 those ratios times 25 ms, TOPP-RA's time where they were set); the printed "scale" is this
 machine's TOPP-RA median over 25 ms, and the HTTP targets are multiplied by it.
 """
@@ -63,7 +63,7 @@ from planners import PlanProblem, PlanStatus, plan, warm_up
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "examples" / "scenarios"
-#: TOPP-RA's time [s] where the issue's seconds were set
+#: TOPP-RA's time [s] on the machine where the targets' seconds were set
 REFERENCE_TOPPRA = 0.025
 #: p95 of plan() wall time over TOPP-RA's time, per N
 P95_TARGETS = {10: 10.0, 50: 40.0, 200: 120.0}

@@ -1,10 +1,10 @@
-"""Planner benchmark: the targets of issue 3 on the scenario suite, and the alternatives.
+"""Planner benchmark: the planner's targets on the scenario suite, and the alternatives.
 
 Run from the repository root:
 
     PYTHONPATH=. .venv/bin/python bench/planner_bench.py [--repeats 5] [--skip-reference]
 
-Sections (each prints a table, then PASS/FAIL lines for the targets of issue 3):
+Sections (each prints a table, then PASS/FAIL lines for the planner's targets):
 
 A. every scenario of ``examples/scenarios/``: status, duration, mesh, iterations, build time,
    solve time p50/p95 over repeated solves with the structure cached, torque ratio, open-loop

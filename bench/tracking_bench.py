@@ -1,4 +1,4 @@
-"""Tracking benchmark: the figures of issue 6 (closed-loop tracking) per scenario.
+"""Tracking benchmark: the closed-loop tracking figures and bounds per scenario.
 
 Run from the repository root:
 
@@ -23,7 +23,7 @@ E. (``--srm``) the switching-level SRM drives in the loop (:class:`tracking.SrmT
    (final); with the drives' largest delivered torque, largest period-mean torque, mean
    tracking error, peak phase current and the share of flagged (untracked) buckets.
 
-The PASS/FAIL lines are the bounds of the issue (nominal: 2 mm, time-indexed; the plans are
+The PASS/FAIL lines are the tracking bounds (nominal: 2 mm, time-indexed; the plans are
 consistent with their own kinematics to 1.5 mm per 0.5 s, which the planner ensures and the
 table shows).
 """
@@ -178,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.srm:
         _srm_section(planned, fails)
 
-    print(f"\n{'PASS' if not fails else 'FAIL'} issue 6 bounds" + (f": {fails}" if fails else ""))
+    print(f"\n{'PASS' if not fails else 'FAIL'} tracking bounds" + (f": {fails}" if fails else ""))
     print(f"total bench time {time.perf_counter() - t_start:.0f} s")
     return 0 if not fails else 1
 

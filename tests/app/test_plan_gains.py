@@ -1,11 +1,11 @@
 """``POST /v1/plan`` with ``gains``: the feedback gains along the plan for an on-board
-controller (issue 6).
+controller.
 
 - They are the gains of :func:`tracking.compute_gains` for the returned plan and options,
   and the ones ``POST /v1/track`` uses for the same plan.
 - They are usable: the tracking package's controller, given only what the plan response
-  carries (trajectory, torques, gains and their options), tracks the plan on the issue's
-  wrong-model plant to the bounds of ``tests/tracking/test_issue_numbers.py``.
+  carries (trajectory, torques, gains and their options), tracks the plan on the
+  wrong-model plant to the bounds of ``tests/tracking/test_tracking_bounds.py``.
 - Bad gains options are 422 problems naming the field; too many gains a 413; an infeasible
   plan has no gains.
 """
@@ -36,7 +36,7 @@ from model.dynamics import FloatArray
 from model.params import default_robot
 from tests.app.conftest import LiveServer, report, scenario
 from tests.tracking.conftest import PERTURBED
-from tests.tracking.test_issue_numbers import CROSS_TRACK_BOUND, FINAL_BOUND, OPEN_LOOP_LARGE
+from tests.tracking.test_tracking_bounds import CROSS_TRACK_BOUND, FINAL_BOUND, OPEN_LOOP_LARGE
 from tracking import (
     STATE_NAMES,
     STATE_UNITS,
@@ -179,7 +179,7 @@ def test_controller_options_shape_the_gains_and_are_returned(client: httpx.Clien
 
 
 def test_returned_gains_track_the_plan_on_the_wrong_model(square: dict[str, Any]) -> None:
-    """A controller built from the plan response alone follows the plan on the issue's
+    """A controller built from the plan response alone follows the plan on the
     +20 % mass, +20 % inertia, -3 % wheel radius plant."""
     g = square["gains"]
     ref = _reference(square)

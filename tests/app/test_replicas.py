@@ -22,7 +22,7 @@ Asserted:
   retried elsewhere; and the replica exited 0;
 - two replicas serve at least ``MIN_RATIO`` (1.5) times the plans per second of one on the
   same stream, measured in alternating rounds (1.85-1.96 measured on this machine when
-  idle; the issue asks 1.8; the client, HAProxy and two service processes share the two
+  idle; 1.8 is required; the client, HAProxy and two service processes share the two
   cores with the two workers, and one other busy process on the host took the ratio to 1.4
   in one run, so the bound is what catches a balancer that serialises, 1.0, without failing
   on a busy host; the measured ratio is printed and in docs/deploy.md);

@@ -3,8 +3,8 @@ generated requests per operation (examples, coverage and fuzzing phases, positiv
 negative data); no 5xx, and every status, content type, header and body conforms. The
 workers' resident memory is sampled during the run (from /proc, every 0.2 s, and by the
 service's own watch): no worker ever exceeds the service's memory limit, and no answer comes
-later than its hard timeout plus 10 s (the fleet issue: a fuzz run once drove a worker to
-22.5 GB and one plan past its cap)."""
+later than its hard timeout plus 10 s (a fuzz run once drove a worker to 22.5 GB and one
+plan past its cap)."""
 
 from __future__ import annotations
 

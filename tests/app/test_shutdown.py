@@ -1,7 +1,7 @@
 """SIGTERM drains the service: requests in flight are answered, new work is turned away with
 a retryable 503, ``/readyz`` says ``draining``, and the process exits 0 (docs/deploy.md).
 
-Tried as a new user would (the fleet issue): one worker, ``long-route-30`` posted on a fresh
+Tried as a new user would: one worker, ``long-route-30`` posted on a fresh
 service, SIGTERM shortly after. Before the drain, the listening socket closed at once, the
 plan was answered ``500`` in plain text after uvicorn's 10 s, and the process died by the
 signal.

@@ -1,5 +1,5 @@
-"""``POST /v1/track`` on the live server: the issue's wrong-model plant, a plan sent back, and
-the validation of the request."""
+"""``POST /v1/track`` on the live server: the wrong-model plant (+20 % mass, +20 % inertia,
+-3 % wheel radius), a plan sent back, and the validation of the request."""
 
 from __future__ import annotations
 

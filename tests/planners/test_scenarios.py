@@ -2,8 +2,8 @@
 
 Each scenario is solved once per test session (fresh solver cache, so the result does not
 depend on what else ran before) and shared by the checks below. Known shortfalls against the
-targets of issue 3 are strict xfails whose reason states the observed number: if the planner
-improves, the xfail turns into a failure and should be removed.
+planner's targets (docs/planner.md) are strict xfails whose reason states the observed
+number: if the planner improves, the xfail turns into a failure and should be removed.
 """
 
 from __future__ import annotations
@@ -154,7 +154,7 @@ def test_scenario_trajectory_samples_are_consistent(name: str) -> None:
 @pytest.mark.parametrize("name", _params({}))
 def test_scenario_samples_follow_their_own_kinematics(name: str) -> None:
     """Positions agree with the integral of the plan's own V (cos psi, sin psi) to 1.5 mm
-    over every 0.5 s (what a tracking controller can reach at best; issue 6's 2 mm)."""
+    over every 0.5 s (what a tracking controller can reach at best; the tracking bound is 2 mm)."""
     tr = _solved(name).trajectory
     assert tr is not None
     _, d = window_inconsistency(tr.t, tr.x, tr.y, tr.heading, tr.v, CONSISTENCY_WINDOW)

@@ -1,7 +1,7 @@
 """Shared fixtures of the tracking tests: every scenario planned once per session, and the
 closed-loop runs the number tests look at, also computed once.
 
-The plant of the robustness tests is the issue's: +20 % platform mass, +20 % platform yaw
+The plant of the robustness tests is the wrong-model one: +20 % platform mass, +20 % platform yaw
 inertia, wheel radius -3 % (``PERTURBED``).
 """
 
@@ -29,7 +29,7 @@ from tracking import (
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "examples" / "scenarios"
 SCENARIOS = sorted(p.stem for p in SCENARIO_DIR.glob("*.json"))
 
-#: The issue's wrong-model plant.
+#: The wrong-model plant the closed loop must hold on.
 PERTURBED = PlantPerturbation(
     platform_mass_scale=1.2, platform_inertia_scale=1.2, wheel_radius_scale=0.97
 )
@@ -80,7 +80,7 @@ def nominal_runs(planned: dict[str, Planned]) -> dict[str, RunResult]:
 
 @pytest.fixture(scope="session")
 def perturbed_runs(planned: dict[str, Planned]) -> dict[str, Comparison]:
-    """Closed and open loop on the issue's perturbed plant."""
+    """Closed and open loop on the perturbed plant (``PERTURBED``)."""
     return {
         name: track(p.result, p.problem.robot, p.torque_limit, PERTURBED)
         for name, p in planned.items()

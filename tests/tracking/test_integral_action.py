@@ -4,7 +4,7 @@ The plant has C_rr = 0.03 (a force of 0.03 x 43 kg x g = 12.7 N against the moti
 per motor, 10 % of the torque limit) with a near-Coulomb smooth sign (v_s = 1 mm/s); the plan
 and the controller's model have none. Open loop the robot stops metres short. Closed loop:
 
-- with the integral, the final error is at most 1 cm (issue 6), and during the cruise the
+- with the integral, the final error is at most 1 cm, and during the cruise the
   along-track error against the schedule is essentially zero;
 - without it, the proportional part has to carry the friction: a steady along-track lag of
   F / K_a (about 3.2 mm with the default gains) and a larger final error.

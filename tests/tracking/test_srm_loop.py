@@ -1,6 +1,6 @@
-"""Issue 6 with the SRM drives in the loop: "the same bounds hold within a factor 2".
+"""The tracking bounds with the SRM drives in the loop: they hold within a factor 2.
 
-The closed loop of ``test_issue_numbers.py`` and ``test_integral_action.py`` again, with the
+The closed loop of ``test_tracking_bounds.py`` and ``test_integral_action.py`` again, with the
 switching-level drives of :mod:`model.srm` (default 8/6 48 V motor, 1 us step, hysteresis
 current control, torque sharing) between the controller and the plant instead of the ideal
 torque loop (:class:`tracking.SrmTorqueLoop`: motor speeds held over each 10 ms period, the
@@ -41,7 +41,7 @@ mean command (the drive's validated accuracy over 10 ms buckets, ``docs/srm.md``
 phase currents within the current limit. Every delivered node value is a mean over half a
 substep (0.5 ms), which still carries the hysteresis controller's torque ripple: those are
 held within twice ``TRACKING_TOLERANCE`` (10 % of T_max; up to +7.7 % observed on staircase-
-tight, a plan at the limit almost throughout), the issue's factor 2 applied to the drive's
+tight, a plan at the limit almost throughout), the same factor 2 applied to the drive's
 tracking-flag tolerance.
 """
 

@@ -1,4 +1,4 @@
-"""``POST /v1/track``: closed-loop tracking of a plan on a perturbed plant (issue 6)."""
+"""``POST /v1/track``: closed-loop tracking of a plan on a perturbed plant (docs/tracking.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The numbers of issue 6 (closed-loop tracking, the paper's Fig. 3), on every scenario.
+"""The closed-loop tracking bounds (the paper's Fig. 3), on every scenario.
 
 - Nominal plant, ideal torque loop: the closed-loop path within 2 mm of the plan at every
   sample. The comparison is time-indexed (the robot's position at t against the plan's at
