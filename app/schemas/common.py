@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from enum import StrEnum
+from itertools import pairwise
 from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -36,6 +38,34 @@ Angle = Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False, description
 
 Floats = Annotated[list[float], Field(max_length=MAX_ARRAY)]
 """A response column (finite floats)."""
+
+
+class StateColumns(ResponseModel):
+    """Base of the answers with a trajectory's states as columns on its time grid."""
+
+    t: Floats = Field(description="[s]")
+    x: Floats = Field(description="[m]")
+    y: Floats = Field(description="[m]")
+    heading: Floats = Field(description="[rad]")
+    v: Floats = Field(description="[m/s]")
+    omega: Floats = Field(description="[rad/s]")
+
+
+def strictly_increasing(values: Sequence[float]) -> bool:
+    """Whether every value is larger than the one before it."""
+    return not any(b <= a for a, b in pairwise(values))
+
+
+def check_torque_samples(
+    t: Sequence[float], left: Sequence[float], right: Sequence[float], prefix: str = ""
+) -> None:
+    """A ``ValueError`` (a validation error of the model) unless the torque samples ``left``
+    and ``right`` have the length of ``t`` and ``t`` strictly increases; ``prefix`` names
+    the object in the message, e.g. ``torques.``."""
+    if not (len(t) == len(left) == len(right)):
+        raise ValueError(f"{prefix}t, left and right must have the same length")
+    if not strictly_increasing(t):
+        raise ValueError(f"{prefix}t must be strictly increasing")
 
 
 class Pair(ResponseModel):

@@ -13,7 +13,8 @@ from app.schemas.common import (
     Coordinate,
     Floats,
     RequestModel,
-    ResponseModel,
+    StateColumns,
+    check_torque_samples,
 )
 from app.schemas.plan import CurrentsOptions, CurrentsOut
 from app.schemas.robot import RobotOverride
@@ -49,10 +50,7 @@ class TorqueInput(RequestModel):
 
     @model_validator(mode="after")
     def _check(self) -> TorqueInput:
-        if not (len(self.t) == len(self.left) == len(self.right)):
-            raise ValueError("t, left and right must have the same length")
-        if any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
-            raise ValueError("t must be strictly increasing")
+        check_torque_samples(self.t, self.left, self.right)
         return self
 
 
@@ -80,15 +78,9 @@ class SimulateRequest(RequestModel):
     )
 
 
-class SimulateResponse(ResponseModel):
+class SimulateResponse(StateColumns):
     """States on the output grid and the torques there (interpolated)."""
 
-    t: Floats = Field(description="[s]")
-    x: Floats = Field(description="[m]")
-    y: Floats = Field(description="[m]")
-    heading: Floats = Field(description="[rad]")
-    v: Floats = Field(description="[m/s]")
-    omega: Floats = Field(description="[rad/s]")
     torque_left: Floats = Field(description="[N m]")
     torque_right: Floats = Field(description="[N m]")
     motor_speed_left: Floats = Field(description="[rad/s]")

@@ -13,7 +13,16 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from app.schemas.common import MAX_ARRAY, Floats, PairColumns, RequestModel, ResponseModel
+from app.schemas.common import (
+    MAX_ARRAY,
+    Floats,
+    PairColumns,
+    RequestModel,
+    ResponseModel,
+    StateColumns,
+    check_torque_samples,
+    strictly_increasing,
+)
 from app.schemas.gains import ControllerIn
 from app.schemas.plan import PlanRequest, PlanResponse
 from app.schemas.robot import RobotOverride
@@ -49,7 +58,7 @@ class PlanTrajectoryIn(_PlanPart):
         names = ("x", "y", "heading", "v", "omega", "acceleration", "angular_acceleration")
         if any(len(getattr(self, k)) != n for k in names):
             raise ValueError("every trajectory column must have the length of t")
-        if self.t[0] != 0.0 or any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
+        if self.t[0] != 0.0 or not strictly_increasing(self.t):
             raise ValueError("trajectory.t must start at 0 and be strictly increasing")
         return self
 
@@ -63,10 +72,7 @@ class PlanTorquesIn(_PlanPart):
 
     @model_validator(mode="after")
     def _check(self) -> PlanTorquesIn:
-        if not (len(self.t) == len(self.left) == len(self.right)):
-            raise ValueError("torques.t, left and right must have the same length")
-        if any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
-            raise ValueError("torques.t must be strictly increasing")
+        check_torque_samples(self.t, self.left, self.right, prefix="torques.")
         return self
 
 
@@ -193,15 +199,9 @@ class TrackRequest(RequestModel):
         return self
 
 
-class RunOut(ResponseModel):
+class RunOut(StateColumns):
     """One run on the plant; columns aligned with ``t`` (the controller's grid)."""
 
-    t: Floats = Field(description="[s]")
-    x: Floats = Field(description="[m]")
-    y: Floats = Field(description="[m]")
-    heading: Floats = Field(description="[rad]")
-    v: Floats = Field(description="[m/s]")
-    omega: Floats = Field(description="[rad/s]")
     torque: PairColumns = Field(description="applied motor torques [N m]")
     cross_track_error: Floats = Field(
         description="signed distance to the planned path, + to the left [m]"

@@ -112,6 +112,16 @@ class _Slot:
     job: _Job | None = None
 
 
+def _job_context(slot: _Slot, job: _Job) -> dict[str, Any]:
+    """The log fields that name a job and the worker that held it."""
+    return {
+        "slot": slot.index,
+        "pid": None if slot.process is None else slot.process.pid,
+        "kind": job.task.kind,
+        "request_id": job.task.request_id,
+    }
+
+
 @dataclass
 class PoolStats:
     """Counters since start (read by the metrics)."""
@@ -363,13 +373,7 @@ class WorkerPool:
             self.stats.timeouts += 1
             log.error(
                 "worker exceeded the hard timeout; killed",
-                extra={
-                    "slot": slot.index,
-                    "pid": slot.process.pid,
-                    "kind": job.task.kind,
-                    "request_id": job.task.request_id,
-                    "timeout": job.hard_timeout,
-                },
+                extra={**_job_context(slot, job), "timeout": job.hard_timeout},
             )
             await self._stop_worker(slot, 0.0)
             self._fail(job, WorkerTimeoutError(f"no answer within {job.hard_timeout:.4g} s"))
@@ -381,12 +385,9 @@ class WorkerPool:
                 log.error(
                     "worker over its memory limit; killed",
                     extra={
-                        "slot": slot.index,
-                        "pid": slot.process.pid,
+                        **_job_context(slot, job),
                         "rss": job.memory_killed,
                         "limit": self.config.worker_memory,
-                        "kind": job.task.kind,
-                        "request_id": job.task.request_id,
                     },
                 )
                 self._fail(job, WorkerMemoryError(self.config.worker_memory, job.memory_killed))
@@ -395,13 +396,7 @@ class WorkerPool:
                 self.stats.crashes += 1
                 log.error(
                     "worker died while running a task",
-                    extra={
-                        "slot": slot.index,
-                        "pid": slot.process.pid,
-                        "exitcode": code,
-                        "kind": job.task.kind,
-                        "request_id": job.task.request_id,
-                    },
+                    extra={**_job_context(slot, job), "exitcode": code},
                 )
                 self._fail(job, WorkerCrashedError(f"worker exited with code {code}"))
         else:
