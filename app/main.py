@@ -11,6 +11,7 @@ import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from dataclasses import fields
 from typing import Any
 
 from fastapi import FastAPI
@@ -60,16 +61,11 @@ def worker_config(settings: Settings, loaded: ProfileRegistry | None = None) -> 
     default = default_motor()
     motors = {p.motor for p in loaded.values()} if loaded else set()
     motors.discard(default)
+    # every field but the motors is the setting of the same name
+    named = (f.name for f in fields(WorkerConfig) if f.name != "profile_motors")
     return WorkerConfig(
         profile_motors=tuple(sorted(motors, key=lambda m: m.model_dump_json())),
-        log_level=settings.log_level,
-        warmup=settings.warmup,
-        enable_test_tasks=settings.enable_test_tasks,
-        max_samples=settings.max_samples,
-        currents_max_duration=settings.currents_max_duration,
-        currents_max_buckets=settings.currents_max_buckets,
-        currents_parallel=settings.currents_parallel,
-        worker_memory=settings.worker_memory,
+        **{name: getattr(settings, name) for name in named},
     )
 
 

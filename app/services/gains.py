@@ -28,15 +28,8 @@ RATE_FIELD = "gains.controller.rate"
 def controller_options(c: ControllerIn) -> ControllerOptions:
     """The tracking package's options of a request's ``controller``."""
     weights = Weights(**(c.weights.model_dump(exclude_none=True) if c.weights else {}))
-    return ControllerOptions(
-        rate=c.rate,
-        integral=c.integral,
-        anti_windup=c.anti_windup,
-        governor=c.governor,
-        adapt=c.adapt,
-        steering_priority=c.steering_priority,
-        weights=weights,
-    )
+    # every field but the weights is the option of the same name
+    return ControllerOptions(**c.model_dump(exclude={"weights"}), weights=weights)
 
 
 def periods(duration: float, rate: float) -> int:

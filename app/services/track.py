@@ -89,14 +89,7 @@ def build_track_task(
 
 def simulation_options(s: SimulationIn) -> SimulationOptions:
     """The tracking package's options of a request's ``simulation``."""
-    return SimulationOptions(
-        plant_step=s.plant_step,
-        settle_time=s.settle_time,
-        position_noise=s.position_noise,
-        measurement_delay=s.measurement_delay,
-        seed=s.seed,
-        torque_loop=s.torque_loop,
-    )
+    return SimulationOptions(**s.model_dump())  # every field is the option of the same name
 
 
 def reference_of(p: PlanIn) -> Reference:
