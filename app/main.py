@@ -11,12 +11,13 @@ import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from dataclasses import fields
 from typing import Any
 
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
-from app.api.openapi import build_openapi
+from app.api.openapi_document import build_openapi
 from app.api.problems import install_handlers
 from app.api.routes import (
     export,
@@ -35,11 +36,11 @@ from app.core.config import Settings, get_settings
 from app.core.logging import configure_logging
 from app.core.metrics import Metrics
 from app.core.middleware import RequestContextMiddleware
-from app.services import currents as srm
 from app.services.profiles import ProfileRegistry, load_profiles
 from app.services.robot import robot_info
 from app.workers.pool import WorkerPool
 from app.workers.protocol import Outcome, Task, WorkerConfig
+from model.srm import default_motor
 
 log = logging.getLogger("app.main")
 
@@ -56,20 +57,15 @@ DESCRIPTION = (
 
 def worker_config(settings: Settings, loaded: ProfileRegistry | None = None) -> WorkerConfig:
     """The part of the settings the workers need (and the motors of the profiles ``loaded``
-    other than the default one, whose envelopes they compute while warming up)."""
-    default = srm.default_motor()
+    other than the default one, whose torque-speed envelopes they compute while warming up)."""
+    default = default_motor()
     motors = {p.motor for p in loaded.values()} if loaded else set()
     motors.discard(default)
+    # every field but the motors is the setting of the same name
+    named = (f.name for f in fields(WorkerConfig) if f.name != "profile_motors")
     return WorkerConfig(
         profile_motors=tuple(sorted(motors, key=lambda m: m.model_dump_json())),
-        log_level=settings.log_level,
-        warmup=settings.warmup,
-        enable_test_tasks=settings.enable_test_tasks,
-        max_samples=settings.max_samples,
-        currents_max_duration=settings.currents_max_duration,
-        currents_max_buckets=settings.currents_max_buckets,
-        currents_parallel=settings.currents_parallel,
-        worker_memory=settings.worker_memory,
+        **{name: getattr(settings, name) for name in named},
     )
 
 
