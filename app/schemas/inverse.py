@@ -6,7 +6,13 @@ from typing import Annotated
 
 from pydantic import Field, model_validator
 
-from app.schemas.common import MAX_ARRAY, Floats, RequestModel, ResponseModel
+from app.schemas.common import (
+    MAX_ARRAY,
+    Floats,
+    RequestModel,
+    ResponseModel,
+    strictly_increasing,
+)
 from app.schemas.robot import RobotOverride
 from planners.problem import LimitBounds
 
@@ -52,7 +58,7 @@ class InverseRequest(RequestModel):
     def _check(self) -> InverseRequest:
         if not (len(self.t) == len(self.x) == len(self.y)):
             raise ValueError("t, x and y must have the same length")
-        if any(b <= a for a, b in zip(self.t, self.t[1:], strict=False)):
+        if not strictly_increasing(self.t):
             raise ValueError("t must be strictly increasing")
         return self
 

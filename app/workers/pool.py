@@ -41,6 +41,11 @@ from app.workers.worker import worker_main
 log = logging.getLogger("app.pool")
 
 START_METHOD = "spawn"
+#: native thread pools limited to one thread per worker (the pool is the parallelism). Set
+#: in the environment the workers are started with: a spawned worker loads NumPy's
+#: OpenBLAS and Numba while it unpickles its arguments, before its own code runs, and they
+#: read these variables as they load.
+THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 MEMORY_POLL = 0.1  # s: how often a busy worker's resident memory is read (with a limit)
 _PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
@@ -243,6 +248,8 @@ class WorkerPool:
     # ---- life cycle -------------------------------------------------------------------
     async def start(self) -> None:
         """Start the slots; workers start and warm up in the background."""
+        for name in THREAD_ENV:
+            os.environ.setdefault(name, "1")  # inherited by the workers (THREAD_ENV)
         self._runners = [
             asyncio.create_task(self._run_slot(slot), name=f"pool-slot-{slot.index}")
             for slot in self._slots

@@ -18,14 +18,10 @@ from app.core.logging import configure_logging
 from app.workers.channel import WorkerEnd
 from app.workers.protocol import WorkerConfig
 
-#: native thread pools limited to one thread per worker: the pool is the parallelism
-_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
-
 
 def worker_main(conn: WorkerEnd, worker_id: int, config: WorkerConfig) -> None:
-    """Entry point of a worker process."""
-    for name in _THREAD_ENV:
-        os.environ.setdefault(name, "1")
+    """Entry point of a worker process (its native thread pools are limited to one thread
+    by the environment the pool starts it with, :data:`app.workers.pool.THREAD_ENV`)."""
     # Ctrl-C in a terminal reaches the whole process group: the service process stops the
     # workers itself, so they ignore SIGINT and keep SIGTERM's default.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
