@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from model import kinematics
 from model.lumped import coefficients
 from model.params import GRAVITY, PARAM_ORDER, RobotParams
 from model.vectorised import ColumnFunction, bind
@@ -47,12 +48,10 @@ def _named(p: Any) -> dict[str, Any]:
 
 
 def wheel_speeds(s: Any, p: Any) -> tuple[Any, Any]:
-    """Wheel spin rates (thetadot_L, thetadot_R) = ((V - l omega)/r, (V + l omega)/r) [rad/s]."""
+    """Wheel spin rates (thetadot_L, thetadot_R) = ((V - l omega)/r, (V + l omega)/r) [rad/s]
+    of state ``s`` for parameter vector ``p`` (:func:`model.kinematics.wheel_speeds`)."""
     q = _named(p)
-    V, omega = s[3], s[4]
-    return (V - q["half_track"] * omega) / q["wheel_radius"], (V + q["half_track"] * omega) / q[
-        "wheel_radius"
-    ]
+    return kinematics.wheel_speeds(s[3], s[4], q["wheel_radius"], q["half_track"])
 
 
 def rhs(s: ca.SX, M: ca.SX, p: ca.SX) -> ca.SX:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from model.dynamics import FloatArray, wheel_torques_for
+from model.kinematics import motor_speeds
 from planners.problem import PlanProblem
 
 SAMPLES_PER_SEGMENT = 200
@@ -151,9 +152,9 @@ def initial_guess(problem: PlanProblem, *, coast: bool = True) -> PathGuess:
     if lim.angular_speed is not None:
         caps.append(lim.angular_speed / ak)
     if lim.motor_speed is not None:
-        caps.append(
-            lim.motor_speed * robot.wheel_radius / (robot.gear_ratio * (1 + robot.half_track * ak))
-        )
+        # the outer motor's speed at V = 1 m/s on curvature |kappa| (omega = |kappa| V)
+        _, outer = motor_speeds(1.0, ak, robot.gear_ratio, robot.wheel_radius, robot.half_track)
+        caps.append(lim.motor_speed / outer)
     # turning needs differential torque: keep the centripetal demand within half the torque
     caps.append(np.sqrt(0.5 * a_straight / ak))
     v_cap = np.min(np.vstack(caps), axis=0)

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from model.direct import simulate_fixed_step
-from model.dynamics import FloatArray, wheel_speeds
+from model.dynamics import FloatArray
+from model.kinematics import motor_speeds, wheel_speeds
 from model.srm import envelope_torque
 from planners.checks import limit_ratios, limit_values, sample_times, sampled, torque_samples
 from planners.collocation import DEGREE
@@ -57,8 +58,9 @@ def trajectory_of(
 ) -> Trajectory:
     """The sampled trajectory from states z (K, >= 5) and derivatives zdot (K, >= 5) at t."""
     robot = problem.robot
-    wl, wr = wheel_speeds(z[:, :5].T, robot.vector())
-    wl, wr = np.asarray(wl, dtype=float), np.asarray(wr, dtype=float)
+    V, omega = z[:, 3], z[:, 4]
+    wl, wr = wheel_speeds(V, omega, robot.wheel_radius, robot.half_track)
+    ml, mr = motor_speeds(V, omega, robot.gear_ratio, robot.wheel_radius, robot.half_track)
     return Trajectory(
         t=t,
         x=z[:, 0],
@@ -70,8 +72,8 @@ def trajectory_of(
         angular_acceleration=zdot[:, 4],
         wheel_speed_left=wl,
         wheel_speed_right=wr,
-        motor_speed_left=robot.gear_ratio * wl,
-        motor_speed_right=robot.gear_ratio * wr,
+        motor_speed_left=ml,
+        motor_speed_right=mr,
     )
 
 
