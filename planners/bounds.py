@@ -13,14 +13,14 @@ import numpy as np
 
 from model.dynamics import FloatArray
 from planners.collocation import DEGREE, radau_points
+from planners.constraints import MOTOR_TORQUE, PATH_FAMILIES, POINT_FAMILIES, TORQUE_RATE
 from planners.guess import PathGuess
 from planners.problem import START_TOLERANCE, PlanProblem
-from planners.transcription import MESH_WEIGHT, MESH_WEIGHT_MIN, PATH_POINTS, Layout
+from planners.transcription import MESH_WEIGHT, MESH_WEIGHT_MIN, NS, PATH_POINTS, Layout
 
 #: the NLP imposes the point limits tightened by this fraction, so that the polynomials
 #: between collocation points (and the torques of eq. 15 on them) stay within DENSE_TOLERANCE
 LIMIT_MARGIN = 1e-3
-FREE_RAMP_TIME = 1e-3  # s: a rate limit this fast counts as "no rate limit" at the ends
 REG_WEIGHT = 1e-3
 #: weight of the mesh term for minimum energy, as a share of the guess's objective value
 ENERGY_MESH_SHARE = 5e-3
@@ -32,10 +32,6 @@ class Bounds:
     ubw: FloatArray
     lbg: FloatArray
     ubg: FloatArray
-
-
-def _inf(v: float | None) -> float:
-    return math.inf if v is None else float(v)
 
 
 def nlp_bounds(
@@ -68,22 +64,20 @@ def nlp_bounds(
     widened by :data:`planners.problem.START_TOLERANCE` (as much as the start may exceed
     them).
 
-    Corridor rows per interval of segment k with lane (left_k, right_k)
-    (:meth:`PlanProblem.lanes`): -right_k <= e x (P - W_k) <= left_k and
-    -c_k <= e . (P - W_k) <= L_k + c_k with c_k = max(left_k, right_k)."""
+    The bounds of each limit come from its family (:mod:`planners.constraints`): the
+    simple bounds on z at every point and the rows of g of the active families at every
+    path point; the torque-rate rows per interval."""
     lim = problem.limits
-    N, S = layout.n_intervals, layout.n_segments
+    S = layout.n_segments
     keep = 1.0 - LIMIT_MARGIN
-    tmax = lim.motor_torque * torque_scale * keep
-    v_hi = _inf(lim.speed) * keep
-    v_lo = -v_hi if problem.allow_reverse else 0.0
-    om = _inf(lim.angular_speed) * keep
     lbw = np.full(layout.n_w, -np.inf)
     ubw = np.full(layout.n_w, np.inf)
     si, ti = layout.state_index, layout.torque_index
-    lbw[si[:, 3]], ubw[si[:, 3]] = v_lo, v_hi
-    lbw[si[:, 4]], ubw[si[:, 4]] = -om, om
-    lbw[ti], ubw[ti] = -tmax, tmax
+    #: the simple bounds: the families bounding a column of z, and that column's indices
+    on_z = [(fam, c) for fam in POINT_FAMILIES for c in fam.z_columns]
+    for point_fam, c in on_z:
+        z_lo, z_hi = point_fam.nlp_bounds(problem, keep, torque_scale)
+        lbw[layout.z_index(c)], ubw[layout.z_index(c)] = z_lo, z_hi
     lbw[layout.h_index], ubw[layout.h_index] = 1e-4, 1e3
     lbw[layout.c_index], ubw[layout.c_index] = 0.0, 1e5
     if layout.shape.timed:
@@ -91,8 +85,7 @@ def nlp_bounds(
     lbw[layout.d_index], ubw[layout.d_index] = 1e-3, 1e4
     lbw[layout.fixed_index] = ubw[layout.fixed_index] = 0.0
     bp = layout.boundary_points()
-    rate = lim.torque_rate
-    free_ends = lim.motor_torque / rate < FREE_RAMP_TIME
+    free_ends = TORQUE_RATE.free_ends(lim)
     for k, wpt in enumerate(problem.waypoints):
         i = si[int(bp[k])]
         lbw[i[0:2]] = ubw[i[0:2]] = (wpt.x, wpt.y)
@@ -115,19 +108,20 @@ def nlp_bounds(
             # the first waypoint's heading in the turn the guess (and the bounds) use
             z0[2] = lbw[si[0, 2]]
         if widen is not None:
-            pts = np.concatenate([[1.0], np.repeat(widen, DEGREE)])
-            lbw[si[:, 3]] *= pts
-            ubw[si[:, 3]] *= pts
-            lbw[si[:, 4]] *= pts
-            ubw[si[:, 4]] *= pts
-            lbw[ti[1:]] *= widen[:, None]
-            ubw[ti[1:]] *= widen[:, None]
+            per_point = np.concatenate([[1.0], np.repeat(widen, DEGREE)])
+            per_mesh_point = np.concatenate([[1.0], widen])
+            for _, c in on_z:
+                factor = per_point if c < NS else per_mesh_point
+                lbw[layout.z_index(c)] *= factor
+                ubw[layout.z_index(c)] *= factor
         lbw[si[0]] = ubw[si[0]] = z0[:5]
         lbw[ti[0]] = ubw[ti[0]] = z0[5:7]
     last_pt, last_mesh = int(bp[S]), int(bp[S]) // DEGREE
     if isinstance(end, str):
         if end == "stop":
-            lbw[ti[last_mesh]], ubw[ti[last_mesh]] = -tmax, tmax
+            lbw[ti[last_mesh]], ubw[ti[last_mesh]] = MOTOR_TORQUE.nlp_bounds(
+                problem, keep, torque_scale
+            )
         elif end != "goal":
             raise ValueError(f"unknown end condition {end!r}")
     else:
@@ -140,36 +134,19 @@ def nlp_bounds(
             raise ValueError("a fixed duration needs a layout with the 'duration' family")
         lbw[layout.e_index[-1]] = ubw[layout.e_index[-1]] = fixed
 
-    W, Pw, alat = (
-        _inf(v) * keep for v in (lim.motor_speed, lim.motor_power, lim.lateral_acceleration)
-    )
-    pts = np.array([[w.x, w.y] for w in problem.waypoints])
-    seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    seg = layout.segment_of_interval()
-    lanes = problem.lanes() if use_corridor else None
-    magnitude = {"motor_speed": (W, W), "motor_power": (Pw, Pw), "lateral_acceleration": (alat,)}
     lo_cols: list[FloatArray] = []
     hi_cols: list[FloatArray] = []
-    for fam in layout.families:
-        for bnd in magnitude.get(fam, ()):
-            lo_cols.append(np.full(N, -bnd))
-            hi_cols.append(np.full(N, bnd))
-    if "corridor" in layout.families:
-        if lanes is None:
-            lanes = np.full((S, 2), np.inf)
-        left, right = lanes[seg, 0], lanes[seg, 1]
-        ends = np.maximum(left, right)
-        lo_cols += [-right, -ends]
-        hi_cols += [left, seg_len[seg] + ends]
+    for fam in (PATH_FAMILIES[f] for f in layout.families if f in PATH_FAMILIES):
+        for lo_k, hi_k in fam.path_bounds(problem, layout, keep, use_corridor=use_corridor):
+            if widen is not None and fam.widened:
+                # the first segment's limit rows untightened (docstring)
+                lo_k, hi_k = lo_k * widen, hi_k * widen
+            lo_cols.append(lo_k)
+            hi_cols.append(hi_k)
     lbg = np.zeros(layout.n_g)
     ubg = np.zeros(layout.n_g)
     if lo_cols:
         lo, hi = np.column_stack(lo_cols), np.column_stack(hi_cols)
-        if widen is not None:
-            # the first segment's limit rows untightened (docstring); corridors as they are
-            n_lim = len(lo_cols) - (2 if "corridor" in layout.families else 0)
-            lo[:, :n_lim] *= widen[:, None]
-            hi[:, :n_lim] *= widen[:, None]
         path = layout.rows("path")
         lbg[path] = np.tile(lo, (1, PATH_POINTS))
         ubg[path] = np.tile(hi, (1, PATH_POINTS))
@@ -178,8 +155,8 @@ def nlp_bounds(
     lbg[mesh], ubg[mesh] = (0.0, -np.inf), (np.inf, 0.0)
     # torque-rate rows per interval: (dT_L, dT_R) - R h <= 0, (dT_L, dT_R) + R h >= 0
     rate_rows = layout.rows("rate")
-    lbg[rate_rows] = (-np.inf, -np.inf, 0.0, 0.0)
-    ubg[rate_rows] = (0.0, 0.0, np.inf, np.inf)
+    lbg[rate_rows] = TORQUE_RATE.ROW_LOWER
+    ubg[rate_rows] = TORQUE_RATE.ROW_UPPER
     return Bounds(lbw, ubw, lbg, ubg)
 
 
@@ -219,7 +196,7 @@ def mesh_weight(
     """
     if not minimum_time:
         return ENERGY_MESH_SHARE * max(float(energy_ref), 1e-6)
-    t_r = 2.0 * problem.limits.motor_torque / problem.limits.torque_rate
+    t_r = 2.0 * problem.limits.motor_torque / TORQUE_RATE.value(problem.limits)
     hbar = float(np.sum(tau_ref)) / max(n_intervals, 1)
     ratio = 4.0 * t_r / max(hbar, 1e-9)
     return MESH_WEIGHT * float(np.clip(ratio, MESH_WEIGHT_MIN / MESH_WEIGHT, 1.0))
@@ -256,7 +233,7 @@ def nlp_parameters(
     return np.concatenate(
         [
             problem.robot.vector(),
-            [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale, lim.torque_rate],
+            [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale, TORQUE_RATE.value(lim)],
             [w_mesh / n],
             layout.interval_parameters(tau_ref, pts),
         ]

@@ -9,7 +9,7 @@ import numpy as np
 from model.direct import interval_end_states, simulate_fixed_step
 from model.dynamics import FloatArray, state_derivative, wheel_torques_for
 from model.kinematics import window_inconsistency
-from planners.constraints import LIMIT_ROWS, limit_columns
+from planners.constraints import CORRIDOR, MOTOR_TORQUE, POINT_FAMILIES, limit_samples
 from planners.problem import PlanProblem
 from planners.references import bounded_projection, quadrature_loads
 from planners.sampling import Solution
@@ -33,19 +33,18 @@ REFERENCE_GAUSS_POINTS = 2  # quadrature nodes per piece of the projection's loa
 
 
 def limit_values(problem: PlanProblem, z: FloatArray) -> FloatArray:
-    """Rows of :data:`LIMIT_ROWS` at states z (K, 7), shape (K, 9)."""
-    (values,) = limit_columns(tuple(float(v) for v in problem.robot.vector()))(z.T)
-    return np.asarray(values.T, dtype=float)
+    """Rows of :data:`planners.constraints.LIMIT_ROWS` at states z (K, 7), shape (K, 9)."""
+    return limit_samples(problem.robot, z)
 
 
 def limit_ratios(problem: PlanProblem, values: FloatArray) -> dict[str, float]:
-    lim = problem.limits.model_dump()
+    """max |row| / limit of every point family whose limit is given, by limit name, from
+    the samples ``values`` (K, 9) of :func:`limit_values`."""
     ratios: dict[str, float] = {}
-    for r, (_, field) in enumerate(LIMIT_ROWS):
-        bound = lim.get(field)
-        if bound is None:
-            continue
-        ratios[field] = max(ratios.get(field, 0.0), float(np.max(np.abs(values[:, r])) / bound))
+    for fam in POINT_FAMILIES:
+        bound = fam.bound(problem.limits)
+        if bound is not None:
+            ratios[fam.name] = fam.ratio(values[:, fam.columns], bound)
     return ratios
 
 
@@ -79,30 +78,22 @@ def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], 
     t = np.union1d(sol.dense_times(), sample_times(sol.duration, problem.sample_period))
     z, zdot = sampled(problem, sol, t)
     vals = limit_values(problem, z)
-    vals[:, 0:2] = reference_torques(problem, z, zdot)
+    torque = MOTOR_TORQUE.columns
+    vals[:, torque] = reference_torques(problem, z, zdot)
     # the interval evaluate() uses for each time (a mesh point belongs to the one it ends)
     je = np.clip(np.searchsorted(sol.t_start, t, side="left") - 1, 0, sol.h.size - 1)
     tau = (t - sol.t_start[je]) / sol.h[je]
-    vals[(tau < TORQUE_EDGE) & (t > 0.0), 0:2] = 0.0
+    vals[(tau < TORQUE_EDGE) & (t > 0.0), torque] = 0.0
     ratios = limit_ratios(problem, vals)
-    lim = problem.limits.model_dump()
     bad: set[int] = set()
     seg = segment_at(sol, t)
-    for r, (_, field) in enumerate(LIMIT_ROWS):
-        bound = lim.get(field)
-        if bound is None:
-            continue
-        over = np.abs(vals[:, r]) > bound * (1 + DENSE_TOLERANCE)
+    for fam in POINT_FAMILIES:
+        over = fam.exceeded(problem, vals[:, fam.columns], DENSE_TOLERANCE)
         bad.update(int(s) for s in np.unique(seg[over]))
-    if not problem.allow_reverse:
-        # V >= 0 between the points too (beyond a tolerance of the speed scale)
-        scale = problem.limits.speed if problem.limits.speed is not None else 1.0
-        backwards = z[:, 3] < -DENSE_TOLERANCE * scale
-        bad.update(int(s) for s in np.unique(seg[backwards]))
     lanes = problem.lanes()
     if lanes is not None:
         used = lane_ratios(problem, z[:, 0:2], seg, lanes)
-        ratios["corridor"] = float(np.max(used))
+        ratios[CORRIDOR.name] = float(np.max(used))
         bad.update(int(s) for s in np.unique(seg[used > 1 + DENSE_TOLERANCE]))
     return ratios, bad
 

@@ -1,70 +1,429 @@
-"""Path constraints of the planner, stated once and evaluated both in the NLP and in NumPy.
+"""The planner's constraint families: one registry that every module imposing or checking a
+limit reads (the NLP's rows and bounds, the mesh's active families, the dense check, the
+verification ratios, the start-state check and the inverse-dynamics endpoint).
 
 Every point of the trajectory carries the collocation state
-``z = (x, y, psi, V, omega, T_L, T_R)`` (T motor-side torques, N m). The limit functions
-below are CasADi expressions of z and the robot parameter vector p; the NLP imposes them at
-every collocation point and the verifier evaluates the *same* functions on a dense grid.
+``z = (x, y, psi, V, omega, T_L, T_R)`` (T motor-side torques, N m). A *point family* is a
+set of rows of :func:`limit_function`, CasADi expressions of z and the robot parameter
+vector p, each bounded by the same field of :class:`planners.problem.Limits`:
+|value| <= limit. The NLP imposes them at every collocation point (simple bounds on z for
+the families that bound a column of z, general rows g otherwise) and the checks evaluate
+the *same* function on a dense grid (:func:`limit_columns`). Two families are not point
+limits: the torque rate (rows per mesh interval) and the corridor (rows at the path points,
+bounded by the segment's geometry).
 
-Per-point limit values (:func:`limit_function`), all bounded symmetrically by the limit:
+Each family is one class below; its docstring states its maths. An entry holds:
 
-======================  ===========================================  =========================
-name                    value                                        bound
-======================  ===========================================  =========================
-motor_torque            T_L, T_R                                     |.| <= T_max (exact: T is
-                                                                     linear on each interval)
-speed                   V                                            [0 or -v_max, v_max]
-angular_speed           omega                                        |.| <= omega_max
-motor_speed             n (V - l omega)/r, n (V + l omega)/r         |.| <= W
-motor_power             T_L omega_m,L, T_R omega_m,R                 |.| <= P
-lateral_acceleration    V omega                                      |.| <= a_lat
-======================  ===========================================  =========================
+- ``name``: the family's key in :attr:`planners.transcription.Layout.families` (when it
+  adds rows to g) and in the verification's ``limit_ratios`` / ``dense_limit_ratios``;
+- ``limit``: the field of :class:`~planners.problem.Limits` (and of the inverse endpoint's
+  limits) that bounds it;
+- ``rows`` and :meth:`PointFamily.values`: the names and expressions of its rows of
+  :func:`limit_function` (built from :class:`Point`);
+- ``z_columns``: the columns of z it bounds directly (simple bounds on the decision vector),
+  empty for rows of g;
+- :meth:`PointFamily.nlp_bounds`: the bounds the NLP imposes, derived from the limits
+  (tightened by the margin ``keep``; V >= 0 unless reversing; the torque's diagnosis scale);
+- ``drivers`` / :meth:`PointFamily.start_fields`: the start-state field that drives each
+  row (named in a rejected start);
+- :meth:`PointFamily.magnitude`: |quantity| per sample, what the inverse endpoint compares
+  with a limit.
 
-The torque rate dT/dt = u is piecewise constant (one value per mesh interval), so
-|u| <= R holds at every instant exactly.
-
-The corridor of half-width w around segment k (from waypoint W_k to W_k+1, unit direction e,
-length L) is the rectangle  |e x (P - W_k)| <= w,  -w <= e . (P - W_k) <= L + w,  imposed on
-the points of segment k (see :func:`corridor_offsets`).
+Adding a limit: a field of :class:`~planners.problem.Limits` and a class here, listed in
+:data:`REGISTRY` (``docs/constraints.md``).
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from functools import cache, lru_cache
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import casadi as ca
+import numpy as np
 
-from model.dynamics import NP, wheel_speeds
+from model.dynamics import NP, FloatArray
+from model.kinematics import motor_speeds
 from model.params import PARAM_ORDER
 from model.vectorised import ColumnFunction, bind
 
+if TYPE_CHECKING:
+    from model.params import RobotParams
+    from planners.problem import PlanProblem, StartState
+    from planners.transcription import Layout
+
 NZ = 7  #: collocation state size (x, y, psi, V, omega, T_L, T_R)
 
-#: Names of the rows of :func:`limit_function`, in order, with the limit field bounding each.
-LIMIT_ROWS: tuple[tuple[str, str], ...] = (
-    ("torque_left", "motor_torque"),
-    ("torque_right", "motor_torque"),
-    ("speed", "speed"),
-    ("angular_speed", "angular_speed"),
-    ("motor_speed_left", "motor_speed"),
-    ("motor_speed_right", "motor_speed"),
-    ("power_left", "motor_power"),
-    ("power_right", "motor_power"),
-    ("lateral_acceleration", "lateral_acceleration"),
+
+def _inf(v: float | None) -> float:
+    return math.inf if v is None else float(v)
+
+
+@dataclass(frozen=True)
+class Point:
+    """What the rows of one point are written in: z's speed V [m/s], yaw rate omega
+    [rad/s] and torques T_L, T_R [N m], and the motor speeds omega_m,L/R = n (V -+ l omega)
+    / r [rad/s] (:func:`model.kinematics.motor_speeds`). CasADi SX (or NumPy) values."""
+
+    V: Any
+    omega: Any
+    T_L: Any
+    T_R: Any
+    wm_l: Any
+    wm_r: Any
+
+    @classmethod
+    def of(cls, z: Any, p: Any) -> Point:
+        """The quantities of state ``z`` (7,) for the robot parameter vector ``p`` (NP,)."""
+        q = {name: p[i] for i, name in enumerate(PARAM_ORDER)}
+        V, omega = z[3], z[4]
+        wm_l, wm_r = motor_speeds(V, omega, q["gear_ratio"], q["wheel_radius"], q["half_track"])
+        return cls(V, omega, z[5], z[6], wm_l, wm_r)
+
+
+class Family:
+    """A constraint family (module docstring): its name, and the field of the limits that
+    bounds it."""
+
+    #: key in ``Layout.families`` (a family with rows in g) and in the verification ratios
+    name: ClassVar[str]
+    #: the field of :class:`~planners.problem.Limits` bounding it (None: the corridor)
+    limit: ClassVar[str | None] = None
+    #: whether a moving start's widening of the first segment's limits applies (see
+    #: :func:`planners.bounds.nlp_bounds`)
+    widened: ClassVar[bool] = True
+
+    def bound(self, limits: Any) -> float | None:
+        """The limit value in ``limits`` (None when not given)."""
+        return None if self.limit is None else getattr(limits, self.limit)
+
+    def path_rows_per_point(self) -> int:
+        """Its rows of g at each path point (0: none, or it is a simple bound on w)."""
+        return 0
+
+    def active(self, problem: PlanProblem, *, use_corridor: bool = True) -> bool:
+        """Whether ``problem`` needs its rows of g (a family with path rows): its limit is
+        given."""
+        return self.bound(problem.limits) is not None
+
+    def path_rows(self, z: ca.SX, values: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
+        """The family's rows of g at one path point: state ``z``, its limit rows ``values``
+        (:func:`limit_function`), in segment ``w0 -> w1``."""
+        raise NotImplementedError
+
+    def path_bounds(
+        self, problem: PlanProblem, layout: Layout, keep: float, *, use_corridor: bool = True
+    ) -> list[tuple[FloatArray, FloatArray]]:
+        """(lower, upper) per interval (N,) of each of its rows of g at a path point."""
+        raise NotImplementedError
+
+    def magnitude(self, t: FloatArray, z: FloatArray, values: FloatArray) -> FloatArray:
+        """|quantity| per sample (K,) that its limit bounds, from the samples' times ``t``
+        (K,), states ``z`` (K, 7) and limit rows ``values`` (K, 9) (:func:`limit_samples`)."""
+        raise NotImplementedError
+
+
+class PointFamily(Family):
+    """Rows of :func:`limit_function` at one point, each bounded by |value| <= limit."""
+
+    #: names of its rows of :func:`limit_function`
+    rows: ClassVar[tuple[str, ...]]
+    #: the field of :class:`~planners.problem.StartState` driving each row
+    drivers: ClassVar[tuple[str, ...]]
+    #: the columns of z it bounds as simple bounds on w (empty: rows of g)
+    z_columns: ClassVar[tuple[int, ...]] = ()
+    #: its rows' place in :func:`limit_function` (set by the registry)
+    columns: slice
+
+    def values(self, pt: Point) -> list[Any]:
+        """Its rows at a point, in the order of ``rows``."""
+        raise NotImplementedError
+
+    def path_rows_per_point(self) -> int:
+        return 0 if self.z_columns else len(self.rows)
+
+    def nlp_bounds(
+        self, problem: PlanProblem, keep: float, torque_scale: float = 1.0
+    ) -> tuple[float, float]:
+        """(lower, upper) bound the NLP imposes on each row: the limit tightened to ``keep``
+        of itself, -inf..inf without one (``torque_scale``: the diagnosis's relaxation of
+        the torque limit, read by the torque family only)."""
+        hi = _inf(self.bound(problem.limits)) * keep
+        return -hi, hi
+
+    def path_rows(self, z: ca.SX, values: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
+        return ca.vertcat(*[values[r] for r in range(self.columns.start, self.columns.stop)])
+
+    def path_bounds(
+        self, problem: PlanProblem, layout: Layout, keep: float, *, use_corridor: bool = True
+    ) -> list[tuple[FloatArray, FloatArray]]:
+        lo, hi = self.nlp_bounds(problem, keep)
+        N = layout.n_intervals
+        return [(np.full(N, lo), np.full(N, hi)) for _ in self.rows]
+
+    def start_fields(self, start: StartState, robot: RobotParams) -> tuple[str, ...]:
+        """The start-state field driving each row (named when a start exceeds the limit)."""
+        return self.drivers
+
+    def ratio(self, values: FloatArray, bound: float) -> float:
+        """max |row| / bound over the samples ``values`` (K, len(rows)) of its rows."""
+        out = 0.0
+        for r in range(values.shape[1]):
+            out = max(out, float(np.max(np.abs(values[:, r])) / bound))
+        return out
+
+    def exceeded(self, problem: PlanProblem, values: FloatArray, tolerance: float) -> np.ndarray:
+        """Where the samples ``values`` (K, len(rows)) of its rows exceed the limit by more
+        than the relative ``tolerance``, (K,) bool."""
+        bound = self.bound(problem.limits)
+        if bound is None:
+            return np.zeros(values.shape[0], dtype=bool)
+        out: np.ndarray = np.any(np.abs(values) > bound * (1 + tolerance), axis=1)
+        return out
+
+    def magnitude(self, t: FloatArray, z: FloatArray, values: FloatArray) -> FloatArray:
+        """The largest |row| among its rows of ``values`` per sample (K,)."""
+        out: FloatArray = np.abs(values[:, self.columns]).max(axis=1)
+        return out
+
+
+class MotorTorque(PointFamily):
+    """Motor torque  |T_i| <= T_max  [N m] (i = L, R; motor side of the gear).
+
+    A simple bound on the torques of w (T is linear on each mesh interval, so the bound at
+    the mesh points holds at every instant), T_max tightened by the NLP's margin and
+    scaled by the diagnosis's ``torque_scale``. The dense check and the verification judge
+    the torques of eq. (15) and the references instead of the collocation's linear T."""
+
+    name = limit = "motor_torque"
+    rows = ("torque_left", "torque_right")
+    drivers = ("torque_left", "torque_right")
+    z_columns = (5, 6)
+
+    def values(self, pt: Point) -> list[Any]:
+        return [pt.T_L, pt.T_R]
+
+    def nlp_bounds(
+        self, problem: PlanProblem, keep: float, torque_scale: float = 1.0
+    ) -> tuple[float, float]:
+        tmax = problem.limits.motor_torque * torque_scale * keep
+        return -tmax, tmax
+
+
+class Speed(PointFamily):
+    """Forward speed  |V| <= v_max  [m/s], and V >= 0 unless ``allow_reverse``.
+
+    A simple bound on V at every collocation point; the dense check also flags V < 0
+    between the points (beyond the dense tolerance of v_max, or of 1 m/s without one)."""
+
+    name = limit = "speed"
+    rows = ("speed",)
+    drivers = ("v",)
+    z_columns = (3,)
+
+    def values(self, pt: Point) -> list[Any]:
+        return [pt.V]
+
+    def nlp_bounds(
+        self, problem: PlanProblem, keep: float, torque_scale: float = 1.0
+    ) -> tuple[float, float]:
+        v_hi = _inf(problem.limits.speed) * keep
+        return (-v_hi if problem.allow_reverse else 0.0), v_hi
+
+    def exceeded(self, problem: PlanProblem, values: FloatArray, tolerance: float) -> np.ndarray:
+        over = super().exceeded(problem, values, tolerance)
+        if problem.allow_reverse:
+            return over
+        scale = problem.limits.speed if problem.limits.speed is not None else 1.0
+        return over | (values[:, 0] < -tolerance * scale)
+
+
+class AngularSpeed(PointFamily):
+    """Yaw rate  |omega| <= omega_max  [rad/s]: a simple bound on omega at every point."""
+
+    name = limit = "angular_speed"
+    rows = ("angular_speed",)
+    drivers = ("omega",)
+    z_columns = (4,)
+
+    def values(self, pt: Point) -> list[Any]:
+        return [pt.omega]
+
+
+class MotorSpeed(PointFamily):
+    """Motor speed  |omega_m,i| = |n (V -+ l omega) / r| <= W  [rad/s] (rows of g)."""
+
+    name = limit = "motor_speed"
+    rows = ("motor_speed_left", "motor_speed_right")
+    drivers = ("v", "v")
+
+    def values(self, pt: Point) -> list[Any]:
+        return [pt.wm_l, pt.wm_r]
+
+    def start_fields(self, start: StartState, robot: RobotParams) -> tuple[str, ...]:
+        """``omega`` when the turning part l |omega| of a wheel's speed dominates, else ``v``."""
+        turning = "omega" if robot.half_track * abs(start.omega) > abs(start.v) else "v"
+        return (turning, turning)
+
+
+class MotorPower(PointFamily):
+    """Mechanical motor power  |T_i omega_m,i| <= P  [W] (rows of g)."""
+
+    name = limit = "motor_power"
+    rows = ("power_left", "power_right")
+    drivers = ("torque_left", "torque_right")
+
+    def values(self, pt: Point) -> list[Any]:
+        return [pt.T_L * pt.wm_l, pt.T_R * pt.wm_r]
+
+
+class LateralAcceleration(PointFamily):
+    """Lateral (centripetal) acceleration  |V omega| <= a_lat  [m/s^2] (a row of g)."""
+
+    name = limit = "lateral_acceleration"
+    rows = ("lateral_acceleration",)
+    drivers = ("v",)
+
+    def values(self, pt: Point) -> list[Any]:
+        return [pt.V * pt.omega]
+
+
+class TorqueRate(Family):
+    """Torque rate  |dT_i/dt| <= R  [N m/s], R = ``limits.torque_rate`` (default
+    T_max / 0.05 s).
+
+    The torques are linear on each mesh interval, so u_j = (T_j+1 - T_j) / h_j is constant
+    there and the rows per interval (scaled by u_scale)
+
+        (T_j+1 - T_j) / u_scale - (R / u_scale) h_j <= 0,
+        (T_j+1 - T_j) / u_scale + (R / u_scale) h_j >= 0
+
+    hold it at every instant. R enters the NLP as a parameter. A rate that ramps the whole
+    torque range in under FREE_RAMP_TIME counts as none at the route's ends (the torques
+    are not held at zero there)."""
+
+    name = limit = "motor_torque_rate"
+    #: s: a rate limit this fast counts as "no rate limit" at the ends
+    FREE_RAMP_TIME = 1e-3
+    #: bounds of the four rows (left, right upper; left, right lower)
+    ROW_LOWER = (-math.inf, -math.inf, 0.0, 0.0)
+    ROW_UPPER = (0.0, 0.0, math.inf, math.inf)
+
+    def value(self, limits: Any) -> float:
+        """R [N m/s] in force (the default when not given)."""
+        rate: float = limits.torque_rate
+        return rate
+
+    def free_ends(self, limits: Any) -> bool:
+        """Whether the rate limit is too fast to matter at the ends (FREE_RAMP_TIME)."""
+        return bool(limits.motor_torque / self.value(limits) < self.FREE_RAMP_TIME)
+
+    def interval_rows(
+        self, T_prev: ca.SX, T_next: ca.SX, h: ca.SX, rate: ca.SX, u_scale: ca.SX
+    ) -> ca.SX:
+        """The four rows of one interval (class docstring)."""
+        dT = (T_next - T_prev) / u_scale
+        return ca.vertcat(dT - rate / u_scale * h, dT + rate / u_scale * h)
+
+    def magnitude(self, t: FloatArray, z: FloatArray, values: FloatArray) -> FloatArray:
+        """max_i |dT_i/dt| per sample (K,), by finite differences of the torques of z on
+        the times ``t``."""
+        out: FloatArray = np.abs(np.gradient(z[:, 5:7], t, axis=0)).max(axis=1)
+        return out
+
+
+class Corridor(Family):
+    """Corridor: the robot's position P stays in a rectangle about each segment.
+
+    Segment k from waypoint W_k to W_k+1 (unit direction e, length L_k) with lane
+    (left_k, right_k) [m] (:meth:`~planners.problem.PlanProblem.lanes`), at the points of
+    segment k (two rows of g at each path point):
+
+        -right_k <= e x (P - W_k) <= left_k,   -c_k <= e . (P - W_k) <= L_k + c_k,
+
+    c_k = max(left_k, right_k). Not widened for a moving start."""
+
+    name = "corridor"
+    widened = False
+
+    def path_rows_per_point(self) -> int:
+        return 2
+
+    def active(self, problem: PlanProblem, *, use_corridor: bool = True) -> bool:
+        return problem.lanes() is not None and use_corridor
+
+    def path_rows(self, z: ca.SX, values: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
+        return corridor_offsets(z, w0, w1)
+
+    def path_bounds(
+        self, problem: PlanProblem, layout: Layout, keep: float, *, use_corridor: bool = True
+    ) -> list[tuple[FloatArray, FloatArray]]:
+        lanes = problem.lanes() if use_corridor else None
+        if lanes is None:
+            lanes = np.full((layout.n_segments, 2), np.inf)
+        pts = np.array([[w.x, w.y] for w in problem.waypoints])
+        seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        seg = layout.segment_of_interval()
+        left, right = lanes[seg, 0], lanes[seg, 1]
+        ends = np.maximum(left, right)
+        return [(-right, left), (-ends, seg_len[seg] + ends)]
+
+
+def corridor_offsets(z: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
+    """(lateral, longitudinal) offset [m] of z's position from the segment w0 -> w1."""
+    d = w1 - w0
+    length = ca.sqrt(ca.sumsqr(d))
+    e = d / length
+    rel = z[0:2] - w0
+    return ca.vertcat(e[0] * rel[1] - e[1] * rel[0], e[0] * rel[0] + e[1] * rel[1])
+
+
+MOTOR_TORQUE = MotorTorque()
+TORQUE_RATE = TorqueRate()
+CORRIDOR = Corridor()
+
+#: The registry: every constraint family. The point families' rows of
+#: :func:`limit_function` and the families' rows of g at a path point follow this order.
+REGISTRY: tuple[Family, ...] = (
+    MOTOR_TORQUE,
+    Speed(),
+    AngularSpeed(),
+    MotorSpeed(),
+    MotorPower(),
+    LateralAcceleration(),
+    TORQUE_RATE,
+    CORRIDOR,
 )
-#: Rows imposed as general constraints g (the others are simple bounds on z).
-G_ROWS = (4, 5, 6, 7, 8)
+
+#: the families with rows of :func:`limit_function`, in its order
+POINT_FAMILIES: tuple[PointFamily, ...] = tuple(f for f in REGISTRY if isinstance(f, PointFamily))
+_start = 0
+for _fam in POINT_FAMILIES:
+    _fam.columns = slice(_start, _start + len(_fam.rows))
+    _start += len(_fam.rows)
+del _start, _fam
+
+#: the optional families, which add rows of g at each path point when a problem needs them
+#: (:meth:`Family.active`), by name, in row order
+PATH_FAMILIES: dict[str, Family] = {f.name: f for f in REGISTRY if f.path_rows_per_point()}
+#: the families by the field of the limits bounding them
+BY_LIMIT: dict[str, Family] = {f.limit: f for f in REGISTRY if f.limit is not None}
+
+#: Names of the rows of :func:`limit_function`, in order, with the limit field bounding each.
+LIMIT_ROWS: tuple[tuple[str, str], ...] = tuple(
+    (row, str(f.limit)) for f in POINT_FAMILIES for row in f.rows
+)
 
 
 @cache
 def limit_function() -> ca.Function:
-    """``limits(z[7], p[NP]) -> values[9]`` in the order of :data:`LIMIT_ROWS`."""
+    """``limits(z[7], p[NP]) -> values[9]``: the point families' rows, in the order of
+    :data:`LIMIT_ROWS`."""
     z = ca.SX.sym("z", NZ)
     p = ca.SX.sym("p", NP)
-    n = p[PARAM_ORDER.index("gear_ratio")]
-    td_l, td_r = wheel_speeds(z[:5], p)
-    wm_l, wm_r = n * td_l, n * td_r
-    V, omega, T_L, T_R = z[3], z[4], z[5], z[6]
-    values = ca.vertcat(T_L, T_R, V, omega, wm_l, wm_r, T_L * wm_l, T_R * wm_r, V * omega)
+    pt = Point.of(z, p)
+    values = ca.vertcat(*[v for f in POINT_FAMILIES for v in f.values(pt)])
     return ca.Function("limits", [z, p], [values], ["z", "p"], ["values"])
 
 
@@ -75,10 +434,7 @@ def limit_columns(p: tuple[float, ...]) -> ColumnFunction:
     return ColumnFunction(bind(limit_function(), 1, p))
 
 
-def corridor_offsets(z: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
-    """(lateral, longitudinal) offset [m] of z's position from the segment w0 -> w1."""
-    d = w1 - w0
-    length = ca.sqrt(ca.sumsqr(d))
-    e = d / length
-    rel = z[0:2] - w0
-    return ca.vertcat(e[0] * rel[1] - e[1] * rel[0], e[0] * rel[0] + e[1] * rel[1])
+def limit_samples(robot: RobotParams, z: FloatArray) -> FloatArray:
+    """Rows of :data:`LIMIT_ROWS` at states z (K, 7) of ``robot``, shape (K, 9)."""
+    (values,) = limit_columns(tuple(float(v) for v in robot.vector()))(z.T)
+    return np.asarray(values.T, dtype=float)

@@ -8,8 +8,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from model.dynamics import FloatArray
+from planners.constraints import PATH_FAMILIES
 from planners.problem import PlanProblem
-from planners.transcription import FAMILIES, H_MIN_FRACTION, Layout
+from planners.transcription import H_MIN_FRACTION, Layout
 
 MIN_INTERVALS = 4
 MAX_INITIAL_INTERVALS = 64
@@ -24,15 +25,13 @@ INTERVAL_BUCKETS = (4, 5, 6, 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, 48, 56, 64, 
 
 
 def active_families(problem: PlanProblem, *, use_corridor: bool = True) -> tuple[str, ...]:
-    """The optional constraint families of :data:`FAMILIES` this problem needs."""
-    lim = problem.limits
-    present = {
-        "motor_speed": lim.motor_speed is not None,
-        "motor_power": lim.motor_power is not None,
-        "lateral_acceleration": lim.lateral_acceleration is not None,
-        "corridor": problem.lanes() is not None and use_corridor,
-    }
-    return tuple(f for f in FAMILIES if present[f])
+    """The optional constraint families (:data:`planners.constraints.PATH_FAMILIES`) this
+    problem needs, in their order."""
+    return tuple(
+        name
+        for name, fam in PATH_FAMILIES.items()
+        if fam.active(problem, use_corridor=use_corridor)
+    )
 
 
 def bucket(n: int) -> int:

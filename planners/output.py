@@ -20,6 +20,7 @@ from model.kinematics import motor_speeds, wheel_speeds
 from model.srm import envelope_torque
 from planners.checks import limit_ratios, limit_values, sample_times, sampled, torque_samples
 from planners.collocation import DEGREE
+from planners.constraints import MOTOR_TORQUE
 from planners.problem import PlanProblem
 from planners.result import (
     PlanResult,
@@ -111,7 +112,7 @@ def verify(
     traj, T = samples.trajectory, samples.T
     z = np.column_stack([traj.x, traj.y, traj.heading, traj.v, traj.omega])
     vals = limit_values(problem, np.column_stack([z, T]))
-    vals[:, 0:2] = T
+    vals[:, MOTOR_TORQUE.columns] = T
     ratios = limit_ratios(problem, vals)
     if problem.limits.motor_envelope:
         wm = np.column_stack([traj.motor_speed_left, traj.motor_speed_right])

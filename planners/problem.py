@@ -17,7 +17,7 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 from model.dynamics import FloatArray
 from model.params import RobotParams, default_robot
 from model.srm import MotorParams, default_motor
-from planners.constraints import LIMIT_ROWS, limit_columns
+from planners.constraints import POINT_FAMILIES, limit_samples
 
 MAX_WAYPOINTS = 200
 MIN_WAYPOINT_SPACING = 0.01  # m: consecutive waypoints closer than this are rejected
@@ -245,31 +245,22 @@ class PlanProblem(BaseModel):
 
     def _start_values(self, start: StartState) -> list[tuple[str, float, float | None, str]]:
         """(start field, value, bound, limit name) of every limit a start state must hold:
-        the rows of :func:`planners.constraints.limit_function` (the NLP's own definition)
-        at the start state, each named by the start field that drives it."""
+        the rows of the point families of :mod:`planners.constraints` (the NLP's own
+        definition) at the start state, each named by the start field that drives it."""
         w = self.waypoints[0]
         z = np.array(
-            [[w.x], [w.y], [w.heading or 0.0], [start.v], [start.omega],
-             [start.torque_left], [start.torque_right]]
+            [[w.x, w.y, w.heading or 0.0, start.v, start.omega,
+              start.torque_left, start.torque_right]]
         )  # fmt: skip
-        (values,) = limit_columns(tuple(float(v) for v in self.robot.vector()))(z)
-        row = np.asarray(values, dtype=float).ravel()
-        bounds = self.limits.model_dump()
-        turning = "omega" if self.robot.half_track * abs(start.omega) > abs(start.v) else "v"
-        driver = {
-            "torque_left": "torque_left",
-            "torque_right": "torque_right",
-            "speed": "v",
-            "angular_speed": "omega",
-            "motor_speed_left": turning,
-            "motor_speed_right": turning,
-            "power_left": "torque_left",
-            "power_right": "torque_right",
-            "lateral_acceleration": "v",
-        }
+        row = limit_samples(self.robot, z)[0]
         return [
-            (driver[name], float(row[r]), bounds.get(limit), limit)
-            for r, (name, limit) in enumerate(LIMIT_ROWS)
+            (driver, float(row[r]), fam.bound(self.limits), str(fam.limit))
+            for fam in POINT_FAMILIES
+            for r, driver in zip(
+                range(fam.columns.start, fam.columns.stop),
+                fam.start_fields(start, self.robot),
+                strict=True,
+            )
         ]
 
     def start_vector(self) -> FloatArray | None:

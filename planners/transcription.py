@@ -46,9 +46,10 @@ w_mesh / N, then per interval (phi_j, tau_ref,k, a_j, b_j, W_k [2], W_k+1 [2]))`
 
 Rows of interval j, in order (:data:`ROW_KINDS`): collocation defects (5 x 3, = 0); at its
 three Radau points and at its midpoint (tau = 1/2, where a product such as T omega_m of a
-linear T and a cubic omega_m is least watched by the points) the active general limit rows
-(those of :data:`planners.constraints.G_ROWS` whose limit is given) and, with a corridor,
-the two corridor offsets of its segment; the mesh-ratio rows h_j - H_MIN phi_j d_j >= 0 and
+linear T and a cubic omega_m is least watched by the points) the rows of the active
+families of :data:`planners.constraints.PATH_FAMILIES` (the limits imposed as rows of g
+whose limit is given and, with a corridor, the two corridor offsets of its segment), in
+the registry's order; the mesh-ratio rows h_j - H_MIN phi_j d_j >= 0 and
 h_j - H_MAX phi_j d_j <= 0; the four torque-rate rows; the three bookkeeping rows (= 0).
 The start point is not an interval's Radau point; its state is fixed by bounds.
 
@@ -87,7 +88,7 @@ from planners.collocation import (
     quadrature_weights,
     radau_points,
 )
-from planners.constraints import NZ, corridor_offsets, limit_function
+from planners.constraints import NZ, PATH_FAMILIES, TORQUE_RATE, limit_function
 
 NU = 2  #: torques per point (T_L, T_R)
 NS = NZ - NU  #: vehicle states per point (x, y, psi, V, omega)
@@ -150,13 +151,8 @@ MESH_WEIGHT_MIN = 0.1
 #: the wall-clock deadline is checked every this many IPOPT iterations (a Python callback
 #: on every iteration cost 5 % of a cached docking solve; 5 iterations are 10-100 ms)
 DEADLINE_CHECK_EVERY = 5
-#: optional constraint families that add rows to g when present
-FAMILIES: tuple[str, ...] = ("motor_speed", "motor_power", "lateral_acceleration", "corridor")
-FAMILY_ROWS: dict[str, tuple[int, ...]] = {
-    "motor_speed": (4, 5),
-    "motor_power": (6, 7),
-    "lateral_acceleration": (8,),
-}
+#: optional constraint families that add rows to g when present (the registry's)
+FAMILIES: tuple[str, ...] = tuple(PATH_FAMILIES)
 #: points of an interval where the path rows are imposed: its three Radau points, its middle
 PATH_POINTS = 4
 N_DEFECTS = NS * DEGREE
@@ -166,8 +162,7 @@ N_RATE_ROWS = 2 * NU
 
 def rows_per_point(families: tuple[str, ...]) -> int:
     """Path rows at one point for the active ``families``."""
-    n = sum(len(FAMILY_ROWS[f]) for f in families if f in FAMILY_ROWS)
-    return n + (2 if "corridor" in families else 0)
+    return sum(PATH_FAMILIES[f].path_rows_per_point() for f in families if f in PATH_FAMILIES)
 
 
 def interval_row_counts(families: tuple[str, ...]) -> dict[str, int]:
@@ -316,6 +311,13 @@ class Layout:
         out[0] = [NS, NS + 1]
         out[1:] = self._block(_B_T)[:, None] + np.arange(NU)[None, :]
         return out
+
+    def z_index(self, column: int) -> np.ndarray:
+        """Index in w of column ``column`` of z = (x, y, psi, V, omega, T_L, T_R) wherever
+        it is a variable: a state at every point (P,), a torque at every mesh point (N + 1,)."""
+        if column < NS:
+            return self.state_index[:, column]
+        return self.torque_index[:, column - NS]
 
     @cached_property
     def h_index(self) -> np.ndarray:
@@ -511,20 +513,16 @@ def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
         defects.append(poly_d - h * f_motor(S[i], T_at[i], p))
         energy += B[i - 1] * h * ca.sumsqr(T_at[i])
     limits = limit_function()
-    rows = [r for fam in families for r in FAMILY_ROWS.get(fam, ())]
+    active = [PATH_FAMILIES[fam] for fam in families if fam in PATH_FAMILIES]
     Z = [ca.vertcat(S[r], T_at[r]) for r in range(DEGREE + 1)]
     mid = interpolation_matrix(np.array([0.5]))[0]
     zm = sum(mid[r] * Z[r] for r in range(DEGREE + 1))
     path = []
     for z in (*Z[1:], zm):
-        if rows:
-            lv = limits(z, p)
-            path.append(ca.vertcat(*[lv[r] for r in rows]))
-        if "corridor" in families:
-            path.append(corridor_offsets(z, w0, w1))
+        lv = limits(z, p)
+        path += [fam.path_rows(z, lv, w0, w1) for fam in active]
     mesh = ca.vertcat(h - H_MIN_FRACTION * phi * d_j, h - H_MAX_FRACTION * phi * d_j)
-    dT = (T_next - T_prev) / u_scale
-    rate_rows = ca.vertcat(dT - rate / u_scale * h, dT + rate / u_scale * h)
+    rate_rows = TORQUE_RATE.interval_rows(T_prev, T_next, h, rate, u_scale)
     links = [c_j - a * c_prev - h, d_j - b * d_next - (1 - b) * c_j]
     if sh.timed:
         links.append(v[o + _B_E] - v[NS + NU + 1] - h)  # e_j = e_j-1 + h_j

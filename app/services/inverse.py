@@ -6,7 +6,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from app.core.errors import ProblemError, too_large
 from app.schemas.common import ProblemCode
@@ -15,7 +14,9 @@ from app.services.columns import col, intervals_of, scalar
 from app.services.robot import robot_for
 from app.workers.protocol import WorkerConfig
 from model.inverse import torques_from_path
+from model.kinematics import motor_speeds
 from model.params import RobotParams
+from planners.constraints import BY_LIMIT, limit_samples
 
 
 @dataclass(frozen=True)
@@ -46,28 +47,6 @@ def build_inverse_task(request: InverseRequest, max_samples: int) -> InverseTask
     )
 
 
-def _quantities(
-    robot: RobotParams,
-    t: NDArray[np.float64],
-    T: NDArray[np.float64],
-    v: NDArray[np.float64],
-    omega: NDArray[np.float64],
-    wl: NDArray[np.float64],
-    wr: NDArray[np.float64],
-) -> dict[str, NDArray[np.float64]]:
-    """|quantity| per sample for each limit name (max over the two motors)."""
-    rate = np.abs(np.gradient(T, t, axis=0)).max(axis=1)
-    return {
-        "motor_torque": np.abs(T).max(axis=1),
-        "motor_torque_rate": rate,
-        "motor_speed": np.maximum(np.abs(wl), np.abs(wr)),
-        "motor_power": np.maximum(np.abs(T[:, 0] * wl), np.abs(T[:, 1] * wr)),
-        "speed": np.abs(v),
-        "angular_speed": np.abs(omega),
-        "lateral_acceleration": np.abs(v * omega),
-    }
-
-
 def run_inverse(
     task: InverseTask, time_limit: float, config: WorkerConfig
 ) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -86,9 +65,7 @@ def run_inverse(
         )
     except ValueError as exc:
         raise ProblemError(ProblemCode.validation_error, 422, str(exc)) from None
-    n, r, l = robot.gear_ratio, robot.wheel_radius, robot.half_track
-    wl = n * (res.V - l * res.omega) / r
-    wr = n * (res.V + l * res.omega) / r
+    wl, wr = motor_speeds(res.V, res.omega, robot.gear_ratio, robot.wheel_radius, robot.half_track)
     T = res.motor_torques
     with np.errstate(all="ignore"):
         finite = all(
@@ -104,9 +81,11 @@ def run_inverse(
     ratios: dict[str, float] = {}
     exceeded: list[dict[str, Any]] = []
     if task.limits is not None:
-        values = _quantities(robot, t, T, res.V, res.omega, wl, wr)
+        # the planner's own limit rows (planners.constraints) on the samples' states
+        z = np.column_stack([task.x, task.y, res.psi, res.V, res.omega, T])
+        values = limit_samples(robot, z)
         for name, limit in task.limits.model_dump(exclude_none=True).items():
-            q = values[name]
+            q = BY_LIMIT[name].magnitude(t, z, values)
             ratio = q / float(limit)
             ratios[name] = scalar(ratio.max())
             over = ratio > 1.0
