@@ -110,10 +110,11 @@ def nlp_bounds(
         if widen is not None:
             per_point = np.concatenate([[1.0], np.repeat(widen, DEGREE)])
             per_mesh_point = np.concatenate([[1.0], widen])
-            for _, c in on_z:
-                factor = per_point if c < NS else per_mesh_point
-                lbw[layout.z_index(c)] *= factor
-                ubw[layout.z_index(c)] *= factor
+            for point_fam, c in on_z:
+                if point_fam.widened:
+                    factor = per_point if c < NS else per_mesh_point
+                    lbw[layout.z_index(c)] *= factor
+                    ubw[layout.z_index(c)] *= factor
         lbw[si[0]] = ubw[si[0]] = z0[:5]
         lbw[ti[0]] = ubw[ti[0]] = z0[5:7]
     last_pt, last_mesh = int(bp[S]), int(bp[S]) // DEGREE

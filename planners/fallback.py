@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from model.dynamics import wheel_torques_for
+from model.kinematics import motor_speeds
 from planners.collocation import radau_points
 from planners.mesh import active_families
 from planners.problem import PlanProblem
@@ -123,19 +124,22 @@ def _limits(problem: PlanProblem) -> tuple[tuple[float, float, float], tuple[flo
     def friction(wheel_speed: float) -> float:
         return robot.viscous_friction * wheel_speed + rolling
 
+    # the motor speed per unit of V driving straight, and per unit of omega on the spot
+    _, straight = motor_speeds(1.0, 0.0, n, r, l)
+    _, spin = motor_speeds(0.0, 1.0, n, r, l)
     v = min(FREE_SPEED if lim.speed is None else lim.speed, FREE_SPEED)
     if lim.motor_speed is not None:
-        v = min(v, lim.motor_speed * r / n)
+        v = min(v, lim.motor_speed / straight)
     if lim.motor_power is not None:
-        v = min(v, lim.motor_power * r / (n * lim.motor_torque))
+        v = min(v, lim.motor_power / (straight * lim.motor_torque))
     v *= SPEED_SHARE
     a = 2 * robot.m4 * max(M_max - friction(v / r), 0.1 * M_max)
     j = 2 * robot.m4 * dM
     w = FREE_YAW_RATE if lim.angular_speed is None else lim.angular_speed
     if lim.motor_speed is not None:
-        w = min(w, lim.motor_speed * r / (n * l))
+        w = min(w, lim.motor_speed / spin)
     if lim.motor_power is not None:
-        w = min(w, lim.motor_power * r / (n * l * lim.motor_torque))
+        w = min(w, lim.motor_power / (spin * lim.motor_torque))
     if lim.lateral_acceleration is not None:
         pass  # V omega = 0 on the spot
     if abs(robot.a45) > 0:
