@@ -16,7 +16,7 @@ from pydantic import ValidationError
 from app.core.errors import ProblemError, too_large
 from app.schemas.common import ProblemCode
 from app.schemas.gains import ControllerIn
-from app.schemas.plan import CurrentsOptions, PlanRequest
+from app.schemas.plan import CurrentsOptions, PlanRequest, TrajectoryOut
 from app.services import currents as srm
 from app.services.columns import col, scalar
 from app.services.gains import check_gains_size, plan_gains
@@ -315,23 +315,7 @@ def run_plan(
         "objective_value": (
             None if result.objective_value is None else scalar(result.objective_value)
         ),
-        "trajectory": {
-            name: col(getattr(traj, name))
-            for name in (
-                "t",
-                "x",
-                "y",
-                "heading",
-                "v",
-                "omega",
-                "acceleration",
-                "angular_acceleration",
-                "wheel_speed_left",
-                "wheel_speed_right",
-                "motor_speed_left",
-                "motor_speed_right",
-            )
-        },
+        "trajectory": {name: col(getattr(traj, name)) for name in TrajectoryOut.model_fields},
         "torques": {"t": col(torques.t), "left": col(torques.left), "right": col(torques.right)},
         "currents": currents,
         "verification": {
