@@ -14,13 +14,13 @@ from pydantic import BaseModel, Field
 
 from app.schemas.common import RequestModel, ResponseModel
 from model.params import RobotParams
-from model.srm.params import (
+from model.srm.magnetic_params import (
     FourierProfile,
     LinearMagnetics,
-    MotorParams,
     SaturatingMagnetics,
     TrapezoidalProfile,
 )
+from model.srm.params import MotorParams
 
 
 def _desc(name: str, model: type[BaseModel] = RobotParams) -> str:

@@ -50,7 +50,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from model.srm.params import (
+from model.srm.magnetic_params import (
     FourierProfile,
     LinearMagnetics,
     MagneticParams,

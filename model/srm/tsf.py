@@ -41,8 +41,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from model.srm.magnetic_params import MagneticParams
 from model.srm.magnetics import MagneticModel, magnetic_model
-from model.srm.params import MagneticParams
 
 FloatArray = NDArray[np.float64]
 TsfKind = Literal["cubic", "linear", "sinusoidal"]

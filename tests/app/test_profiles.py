@@ -30,7 +30,7 @@ from app.services.profiles import ProfileError, ProfileRegistry, load_profile, l
 from app.services.track import build_track_task
 from model.params import default_robot
 from model.srm import MotorParams, default_motor
-from model.srm.params import SaturatingMagnetics
+from model.srm.magnetic_params import SaturatingMagnetics
 from planners import envelope
 from tests.app.conftest import PROFILES, ROOT, LiveServer, free_port
 

@@ -6,7 +6,8 @@ import pytest
 
 from model.params import RobotParams, default_robot
 from model.srm.example import ExampleTrajectory, example_trajectory
-from model.srm.params import FourierProfile, LinearMagnetics, MotorParams, default_motor
+from model.srm.magnetic_params import FourierProfile, LinearMagnetics
+from model.srm.params import MotorParams, default_motor
 from model.srm.params import motor_6_4_linear as _motor_6_4
 
 

@@ -8,7 +8,8 @@ from typing import Any
 import pytest
 from pydantic import ValidationError
 
-from model.srm.params import MotorParams, SaturatingMagnetics, default_motor, motor_6_4_linear
+from model.srm.magnetic_params import SaturatingMagnetics
+from model.srm.params import MotorParams, default_motor, motor_6_4_linear
 
 
 def _data() -> dict[str, Any]:
