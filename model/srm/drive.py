@@ -62,21 +62,29 @@ min / max torque, mean torque reference and speed, the fraction of ticks at whic
 referenced phase was outside [i* - 2b, i* + 2b] ("untracked") and the fraction of steps with a
 reference at the current limit ("clamped").
 
+Structures (numba accepts NamedTuples and NumPy structured arrays as arguments): the motor's
+constants and tables :class:`MotorConstants`, the inputs :class:`References`, the speed loop
+:class:`SpeedLoop` and the outputs :class:`KernelOutputs` are NamedTuples; the carried state is
+two structured arrays, ``drive_state`` (1,) of :data:`DRIVE_STATE` and ``phase_state`` (m,) of
+:data:`PHASE_STATE`. Every table is read by the one bilinear lookup :func:`bilinear`.
+
 Resumable runs. Everything the kernel keeps from one step to the next is an input and an
-output: the per-phase state ``phase_state`` (m, PH_SIZE) (flux linkage, current, current
-reference, band, switch level, hysteresis mode, soft-chopping decisions) and the drive state
-``state`` (ST_SIZE,) (rotor angle, wrapped and unwrapped; speed; torque reference; steps since
-the last control tick; clamp and idle flags of the last tick; the last torque sample and its
-angle, for the mechanical work; the speed PI's integrator; the time origin and the steps done
-since it). A run of N steps therefore gives the same result as k consecutive runs of N / k
-steps each started from the previous one's final state (bit for bit when every run but the
-last ends on an output-bucket boundary: the step times are origin + n h with the same
-integer n). :func:`fresh_state` is the de-energised start of a new run.
+output: the per-phase state ``phase_state`` (flux linkage, current, current reference, band,
+switch level, hysteresis mode, soft-chopping decisions) and the drive state ``drive_state``
+(rotor angle, wrapped and unwrapped; speed; torque reference; steps since the last control
+tick; clamp and idle flags of the last tick; the last torque sample and its angle, for the
+mechanical work; the speed PI's integrator; the time origin and the steps done since it; the
+open segment of the mechanical work). A run of N steps therefore gives the same result as k
+consecutive runs of N / k steps each started from the previous one's final state (bit for bit
+when every run but the last ends on an output-bucket boundary: the step times are
+origin + n h with the same integer n). :func:`fresh_state` is the de-energised start of a new
+run.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -90,161 +98,282 @@ MIN_BAND_CROSSING_TIME = 5e-6
 #: (relative to its moving reference) within this time [s]; otherwise it chops hard
 SOFT_CHOP_CROSSING_TIME = 250e-6
 
+#: one record of a structured array (a numba Record in the kernel), its fields read and
+#: written as attributes
+Record = Any
+
+# hysteresis modes of a phase
 IDLE = 0
 RISE = 1
 FALL = 2
 DEFLUX = 3
 
-# indices of the closed-loop parameter vector
-LOOP_ENABLED = 0
-LOOP_J = 1
-LOOP_B = 2
-LOOP_WREF = 3
-LOOP_KP = 4
-LOOP_KI = 5
-LOOP_TMAX = 6
-LOOP_TLOAD_T = 7
-LOOP_TLOAD = 8
-LOOP_W0 = 9
-LOOP_SIZE = 10
+#: floating-point liberties of the drive kernel, its parts and its table lookups (the
+#: locked-rotor kernel takes none)
+FASTMATH = {"contract", "nsz", "arcp"}
 
-# indices of the totals vector
-TOT_EMECH = 0  # int T omega dt [J]
-TOT_ERR2 = 1  # int (T - T*)^2 dt [N^2 m^2 s]
-TOT_REF2 = 2  # int T*^2 dt
-TOT_THETA = 3  # unwrapped rotor angle at the end [rad]
-TOT_SPEED = 4  # speed at the end [rad/s]
-TOT_EMECH_OPEN = 5  # int T omega dt from the last torque sample to the final state [J]
-TOT_SIZE = 6
+#: decorator of the kernel's parts: compiled with the kernel's options and inlined into it as
+#: numba IR, so each part is compiled exactly as if written in the kernel. The parts called at
+#: every step take no arrays but the phase-state records: an array bound to an inlined
+#: function's argument is reference-counted (an atomic increment and decrement per call),
+#: which costs a fifth of the kernel's time when done per phase and step.
+kernel_part = njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, inline="always")
 
-# indices of the drive state vector (input and output of the kernel)
-ST_THETA = 0  # rotor angle wrapped to [0, tau_r) [rad]
-ST_THETA_UNWRAPPED = 1  # unwrapped rotor angle [rad]
-ST_SPEED = 2  # rotor speed used at the last step (closed loop: the mechanical state) [rad/s]
-ST_TREF = 3  # torque reference of the last control tick [N m]
-ST_CTRL = 4  # steps since the last control tick (0: a tick at the next step) [-]
-ST_ANY_CLAMPED = 5  # the last tick clamped a reference at the current limit (0/1)
-ST_ALL_IDLE = 6  # every phase was idle and unreferenced at the last tick (0/1)
-ST_T_SAMPLE = 7  # last torque sample [N m]
-ST_THETA_SAMPLE = 8  # unwrapped rotor angle of that sample [rad]
-ST_INTEG = 9  # integrator of the closed-loop speed PI [N m]
-ST_STARTED = 10  # 0: a fresh run (speed read at t0), 1: resumed
-ST_T_ORIGIN = 11  # time of step 0 of the run [s]
-ST_STEPS = 12  # steps simulated since the origin [-]
-ST_EMECH_OPEN = 13  # TOT_EMECH_OPEN of the run that ended here [J] (a resumed run recounts it)
-ST_SIZE = 14
+#: carried drive state, one record: rotor angle wrapped to [0, tau_r) and unwrapped [rad];
+#: speed of the last step [rad/s] (closed loop: the mechanical state); torque reference of the
+#: last tick [N m]; steps since the last control tick (0: a tick at the next step); flags of the
+#: last tick (a reference clamped at the current limit; every phase idle and unreferenced);
+#: the last torque sample [N m] and the unwrapped angle of that sample [rad]; the speed PI's
+#: integrator [N m]; started (False: a fresh run, the speed is read at t0); the time of step 0
+#: [s] and the steps simulated since it; the mechanical work from the last torque sample to the
+#: end of the run that ended here [J] (a resumed run counts it again from the sample)
+DRIVE_STATE = np.dtype(
+    [
+        ("theta", np.float64),
+        ("theta_unwrapped", np.float64),
+        ("speed", np.float64),
+        ("torque_reference", np.float64),
+        ("steps_since_tick", np.int64),
+        ("any_clamped", np.bool_),
+        ("all_idle", np.bool_),
+        ("torque_sample", np.float64),
+        ("theta_sample", np.float64),
+        ("speed_integrator", np.float64),
+        ("started", np.bool_),
+        ("time_origin", np.float64),
+        ("steps", np.int64),
+        ("open_work", np.float64),
+    ]
+)
 
-# columns of the per-phase state (m, PH_SIZE)
-PH_PSI = 0  # flux linkage [Wb]
-PH_CURRENT = 1  # current [A]
-PH_IREF = 2  # current reference of the last tick [A]
-PH_BAND = 3  # hysteresis half-band of the last tick [A]
-PH_LEVEL = 4  # switch level s in {+1, 0, -1} [-]
-PH_MODE = 5  # IDLE, RISE, FALL or DEFLUX
-PH_FALL_FREE = 6  # soft chopping: freewheel (not -1) in fall mode (0/1)
-PH_RISE_FREE = 7  # soft chopping: freewheel (not +1) in rise mode (0/1)
-PH_SIZE = 8
+#: carried state of one phase: flux linkage psi [Wb], current [A], current reference and
+#: hysteresis half-band of the last tick [A], switch level s in {+1, 0, -1}, hysteresis mode
+#: (IDLE, RISE, FALL, DEFLUX), soft-chopping decisions of the last tick (freewheel instead of
+#: -1 in fall mode / instead of +1 in rise mode)
+PHASE_STATE = np.dtype(
+    [
+        ("psi", np.float64),
+        ("current", np.float64),
+        ("current_reference", np.float64),
+        ("band", np.float64),
+        ("level", np.float64),
+        ("mode", np.int64),
+        ("fall_freewheels", np.bool_),
+        ("rise_freewheels", np.bool_),
+    ],
+    align=True,
+)
+
+#: run totals, one record: int T omega dt up to the last torque sample [J];
+#: int (T - T*)^2 dt [N^2 m^2 s]; int T*^2 dt [N^2 m^2 s]
+RUN_TOTALS = np.dtype(
+    [
+        ("mechanical_work", np.float64),
+        ("torque_error_square", np.float64),
+        ("torque_reference_square", np.float64),
+    ]
+)
+
+#: running sums of the current output bucket (the per-phase ones are arrays of the kernel):
+#: sum, count, min and max of the torque samples [N m]; sums of the torque reference [N m] and
+#: speed [rad/s] at the samples; untracked ticks; steps with a clamped reference
+BUCKET_SUMS = np.dtype(
+    [
+        ("torque_sum", np.float64),
+        ("samples", np.int64),
+        ("torque_min", np.float64),
+        ("torque_max", np.float64),
+        ("torque_reference_sum", np.float64),
+        ("speed_sum", np.float64),
+        ("untracked_ticks", np.int64),
+        ("clamped_steps", np.int64),
+    ]
+)
+
+
+class MotorConstants(NamedTuple):
+    """One motor's scalar constants (SI units, angles in rad), the scales of its tables."""
+
+    phases: int  #: m
+    resistance: float  #: R [ohm]
+    bus_voltage: float  #: V_dc [V]
+    band: float  #: b, hysteresis half-band [A]
+    soft_chopping: bool  #: soft (+V_dc / 0) rather than hard (+V_dc / -V_dc) chopping
+    current_limit: float  #: I_max [A]
+    pitch: float  #: tau_r [rad]
+    stroke: float  #: eps [rad]
+    window_on: float  #: motoring window: references are zero outside [on, off] [rad]
+    window_off: float
+    theta_scale: float  #: N_theta / tau_r [1/rad]
+    psi_scale: float  #: N_psi / psi_max [1/Wb]
+    current_scale: float  #: N_I / (1.5 I_max) [1/A]
+    torque_scale: float  #: T_scale of the reference table's axis u = sqrt(T / T_scale) [N m]
+
+
+class MotorTables(NamedTuple):
+    """One motor's tables (:mod:`model.srm.tables`), read with :func:`bilinear`.
+
+    Every table is (N_theta + 2, N + 1): row j at the angle theta_j = j / theta_scale (row
+    N_theta + 1 repeats row 1, periodic), column k at the k-th node of the second coordinate
+    (psi k / psi_scale, i k / current_scale, or u = k / N_u). The kernel takes the arrays out
+    once and hands them to its parts as arguments (an array read from a tuple inside the loop
+    would cost reference counting at every read).
+    """
+
+    flux_current: np.ndarray  #: i(theta, psi) [A]
+    flux_torque: np.ndarray  #: T(theta, i(theta, psi)) [N m]
+    inverse_inductance: np.ndarray  #: 1 / L_inc(theta, i) [1/H]
+    motional_current_rate: np.ndarray  #: (dpsi/dtheta)(theta, i) / L_inc(theta, i) [A/rad]
+    current_reference: np.ndarray  #: i*(theta, u) [A]
+
+
+class References(NamedTuple):
+    """The open-loop inputs at the sample times, linearly interpolated (ends held): all (K,)."""
+
+    sample_times: np.ndarray  #: [s], strictly increasing, K >= 2
+    torque_reference: np.ndarray  #: electromagnetic torque reference T* [N m]
+    speed: np.ndarray  #: motor speed [rad/s]
+
+
+class SpeedLoop(NamedTuple):
+    """The closed speed loop (replaces the prescribed speed and torque when ``enabled``).
+
+    J domega/dt = T - T_L - B omega with T_L = ``load_torque`` after ``load_time``; the speed
+    PI at the ticks: e = omega* - omega, T* = clamp(k_p e + I, +-T_max), I += k_i e dt_ctrl
+    unless the output is at the limit and e pushes it further.
+    """
+
+    enabled: bool = False
+    inertia: float = 1.0  #: J [kg m^2]
+    friction: float = 0.0  #: B [N m s/rad]
+    speed_reference: float = 0.0  #: omega* [rad/s]
+    kp: float = 0.0  #: [N m s/rad]
+    ki: float = 0.0  #: [N m/rad]
+    torque_limit: float = 0.0  #: T_max [N m]
+    load_time: float = 0.0  #: [s]
+    load_torque: float = 0.0  #: T_L [N m]
+    initial_speed: float = 0.0  #: omega at the start of a fresh run [rad/s]
+
+
+class KernelOutputs(NamedTuple):
+    """Preallocated outputs of :func:`motor_kernel` for m phases and B buckets (zeroed).
+
+    Per phase and bucket (m, B): current_min, current_max, current_mean, current_last [A],
+    voltage_mean [V] ((m, 1) when not recorded). Per bucket (B,): torque_mean, torque_min,
+    torque_max, torque_reference_mean [N m], speed_mean [rad/s], untracked_fraction (of the
+    ticks), clamped_fraction (of the steps). Per phase over the run (m,): current_square
+    int i^2 dt [A^2 s], bus_energy int U i dt [J], peak_current [A]. totals: (1,) RUN_TOTALS.
+    """
+
+    current_min: np.ndarray
+    current_max: np.ndarray
+    current_mean: np.ndarray
+    current_last: np.ndarray
+    voltage_mean: np.ndarray
+    torque_mean: np.ndarray
+    torque_min: np.ndarray
+    torque_max: np.ndarray
+    torque_reference_mean: np.ndarray
+    speed_mean: np.ndarray
+    untracked_fraction: np.ndarray
+    clamped_fraction: np.ndarray
+    current_square: np.ndarray
+    bus_energy: np.ndarray
+    peak_current: np.ndarray
+    totals: np.ndarray
+
+    @classmethod
+    def allocate(cls, m: int, buckets: int, include_voltages: bool = False) -> KernelOutputs:
+        """Zeroed outputs of one motor."""
+        return cls._allocate((), m, buckets, include_voltages)
+
+    @classmethod
+    def allocate_pair(
+        cls, m: int, buckets: int
+    ) -> tuple[KernelOutputs, KernelOutputs, KernelOutputs]:
+        """Zeroed outputs of two motors (no voltages): (both, left, right), where ``both``
+        holds arrays with a leading motor axis of 2 and ``left``, ``right`` are its rows
+        (views, contiguous), for the kernel to write the two motors into one array each."""
+        both = cls._allocate((2,), m, buckets, False)
+        left, right = (cls._make(a[side] for a in both) for side in (0, 1))
+        return both, left, right
+
+    @classmethod
+    def _allocate(
+        cls, lead: tuple[int, ...], m: int, buckets: int, include_voltages: bool
+    ) -> KernelOutputs:
+        per_phase = (*lead, m, buckets)
+        per_bucket = (*lead, buckets)
+        return cls(
+            current_min=np.zeros(per_phase),
+            current_max=np.zeros(per_phase),
+            current_mean=np.zeros(per_phase),
+            current_last=np.zeros(per_phase),
+            voltage_mean=np.zeros((*lead, m, buckets if include_voltages else 1)),
+            torque_mean=np.zeros(per_bucket),
+            torque_min=np.zeros(per_bucket),
+            torque_max=np.zeros(per_bucket),
+            torque_reference_mean=np.zeros(per_bucket),
+            speed_mean=np.zeros(per_bucket),
+            untracked_fraction=np.zeros(per_bucket),
+            clamped_fraction=np.zeros(per_bucket),
+            current_square=np.zeros((*lead, m)),
+            bus_energy=np.zeros((*lead, m)),
+            peak_current=np.zeros((*lead, m)),
+            totals=np.zeros((*lead, 1), dtype=RUN_TOTALS),
+        )
 
 
 def fresh_state(
     phases: int, band: float, theta0: float, pitch: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(state (ST_SIZE,), phase_state (phases, PH_SIZE)) of a new run: de-energised phases
-    (psi = i = 0, IDLE, band ``band`` [A]), the rotor at ``theta0`` [rad] (unwrapped; wrapped
-    into [0, pitch)); the run's time origin is the kernel's t0."""
-    state = np.zeros(ST_SIZE)
-    state[ST_THETA] = theta0 % pitch
-    state[ST_THETA_UNWRAPPED] = theta0
-    state[ST_ALL_IDLE] = 1.0
-    state[ST_THETA_SAMPLE] = theta0
-    phase_state = np.zeros((phases, PH_SIZE))
-    phase_state[:, PH_BAND] = band
-    phase_state[:, PH_MODE] = IDLE
-    return state, phase_state
+    """(drive_state (1,) DRIVE_STATE, phase_state (phases,) PHASE_STATE) of a new run:
+    de-energised phases (psi = i = 0, IDLE, band ``band`` [A]), the rotor at ``theta0`` [rad]
+    (unwrapped; wrapped into [0, pitch)); the run's time origin is the kernel's t0."""
+    drive_state = np.zeros(1, dtype=DRIVE_STATE)
+    drive_state["theta"] = theta0 % pitch
+    drive_state["theta_unwrapped"] = theta0
+    drive_state["all_idle"] = True
+    drive_state["theta_sample"] = theta0
+    phase_state = np.zeros(phases, dtype=PHASE_STATE)
+    phase_state["band"] = band
+    phase_state["mode"] = IDLE
+    return drive_state, phase_state
 
 
-@njit(cache=True)
-def flux_lookup(flux: np.ndarray, x: float, y: float, n_th: int, n_psi: int) -> tuple[float, float]:
-    """Bilinear (i, T) at table coordinates x = theta * theta_scale, y = psi * psi_scale."""
+def _bilinear(table: np.ndarray, x: float, y: float) -> float:
+    """table (J, K) read bilinearly at the fractional indices (x, y), 0 <= x < J - 1, y >= 0:
+
+        j = floor(x), k = min(floor(y), K - 2), a = x - j, b = y - k,
+        value = (1 - a) [(1 - b) t[j, k] + b t[j, k+1]] + a [(1 - b) t[j+1, k] + b t[j+1, k+1]]
+
+    (evaluated as t0 + (t1 - t0) b, then along x the same way); above the last node in y the
+    last cell extrapolates linearly, x needs no clamp (the tables' periodic last row).
+    """
     j = int(x)
     wx = x - j
     k = int(y)
-    if k > n_psi - 1:
-        k = n_psi - 1
+    last = table.shape[1] - 2
+    if k > last:
+        k = last
     wy = y - k
-    a0 = flux[j, k, 0]
-    a1 = flux[j, k + 1, 0]
-    b0 = flux[j + 1, k, 0]
-    b1 = flux[j + 1, k + 1, 0]
-    ia = a0 + (a1 - a0) * wy
-    ib = b0 + (b1 - b0) * wy
-    c0 = flux[j, k, 1]
-    c1 = flux[j, k + 1, 1]
-    d0 = flux[j + 1, k, 1]
-    d1 = flux[j + 1, k + 1, 1]
-    ta = c0 + (c1 - c0) * wy
-    tb = d0 + (d1 - d0) * wy
-    return ia + (ib - ia) * wx, ta + (tb - ta) * wx
+    near = table[j, k] + (table[j, k + 1] - table[j, k]) * wy
+    far = table[j + 1, k] + (table[j + 1, k + 1] - table[j + 1, k]) * wy
+    return float(near + (far - near) * wx)
+
+
+#: the lookup compiled without floating-point liberties (the locked-rotor kernel)
+bilinear = njit(cache=True)(_bilinear)
+#: the same lookup inlined into the drive kernel as numba IR, so compiled with the kernel's
+#: options (FASTMATH) and cached with it (not on its own: that would share the on-disk cache
+#: entry of :data:`bilinear`)
+bilinear_fastmath = njit(inline="always")(_bilinear)
 
 
 @njit(cache=True)
-def freewheel_slope(
-    fwt: np.ndarray, x: float, i: float, i_scale: float, R: float, w: float
-) -> tuple[float, float]:
-    """(di/dt [A/s] of a freewheeling phase (U = 0), 1 / L_inc [1/H]) at table angle x, current i.
-
-    di/dt = -(R i + w dpsi/dtheta) / L_inc, from the freewheel table's 1/L_inc and
-    (dpsi/dtheta)/L_inc read bilinearly (:mod:`model.srm.tables`).
-    """
-    n_i = fwt.shape[1] - 1
-    j = int(x)
-    wx = x - j
-    y = i * i_scale
-    k = int(y)
-    if k > n_i - 1:
-        k = n_i - 1
-    wy = y - k
-    pa = fwt[j, k, 0] + (fwt[j, k + 1, 0] - fwt[j, k, 0]) * wy
-    pb = fwt[j + 1, k, 0] + (fwt[j + 1, k + 1, 0] - fwt[j + 1, k, 0]) * wy
-    qa = fwt[j, k, 1] + (fwt[j, k + 1, 1] - fwt[j, k, 1]) * wy
-    qb = fwt[j + 1, k, 1] + (fwt[j + 1, k + 1, 1] - fwt[j + 1, k, 1]) * wy
-    inv_l = pa + (pb - pa) * wx
-    return -R * i * inv_l - w * (qa + (qb - qa) * wx), inv_l
-
-
-@njit(cache=True, nogil=True)
-def locked_rotor_kernel(
-    flux: np.ndarray,
-    th_scale: float,
-    psi_scale: float,
-    theta_phase: float,
-    voltage: float,
-    resistance: float,
-    h: float,
-    n_steps: int,
-    out_current: np.ndarray,
-) -> None:
-    """Voltage step into one phase at a fixed phase angle; out_current[n] = i(n h), n=0..n_steps.
-
-    Same flux-linkage update and table as the drive: psi += h (U - R i), i = table(theta, psi).
-    """
-    n_th = flux.shape[0] - 2
-    n_psi = flux.shape[1] - 1
-    x = theta_phase * th_scale
-    psi = 0.0
-    i = 0.0
-    out_current[0] = 0.0
-    for n in range(n_steps):
-        psi = psi + h * (voltage - resistance * i)
-        if psi < 0.0:
-            psi = 0.0
-        i, _ = flux_lookup(flux, x, psi * psi_scale, n_th, n_psi)
-        out_current[n + 1] = i
-
-
-@njit(cache=True)
-def _interp(ts: np.ndarray, ys: np.ndarray, t: float, ptr: int) -> tuple[float, int]:
-    """Linear interpolation of (ts, ys) at t with a monotone search pointer (clamped ends)."""
+def interpolate(ts: np.ndarray, ys: np.ndarray, t: float, ptr: int) -> tuple[float, int]:
+    """(y(t), ptr): linear interpolation of the samples (ts, ys) (K,) at t, ends held, with a
+    monotone search pointer ptr (the sample interval [ts[ptr], ts[ptr+1]] containing t)."""
     last = ts.shape[0] - 2
     while ptr < last and ts[ptr + 1] <= t:
         ptr += 1
@@ -258,107 +387,399 @@ def _interp(ts: np.ndarray, ys: np.ndarray, t: float, ptr: int) -> tuple[float, 
     return ys[ptr] + (ys[ptr + 1] - ys[ptr]) * w, ptr
 
 
-@njit(cache=True)
-def current_lookup(flux: np.ndarray, x: float, y: float, n_th: int, n_psi: int) -> float:
-    """Bilinear current only (see :func:`flux_lookup`)."""
-    j = int(x)
-    wx = x - j
-    k = int(y)
-    if k > n_psi - 1:
-        k = n_psi - 1
-    wy = y - k
-    a0 = flux[j, k, 0]
-    a1 = flux[j, k + 1, 0]
-    b0 = flux[j + 1, k, 0]
-    b1 = flux[j + 1, k + 1, 0]
-    ia = a0 + (a1 - a0) * wy
-    ib = b0 + (b1 - b0) * wy
-    return float(ia + (ib - ia) * wx)
+@njit(cache=True, nogil=True)
+def locked_rotor_kernel(
+    motor: MotorConstants,
+    flux_current: np.ndarray,
+    theta_phase: float,
+    voltage: float,
+    h: float,
+    n_steps: int,
+    out_current: np.ndarray,
+) -> None:
+    """Voltage step into one phase at a fixed phase angle [rad]; out_current[n] = i(n h) [A],
+    n = 0..n_steps (shape (n_steps + 1,)).
+
+    Same flux-linkage update and table as the drive: psi += h (U - R i) (psi >= 0),
+    i = i(theta, psi) from the flux table.
+    """
+    x = theta_phase * motor.theta_scale
+    psi = 0.0
+    i = 0.0
+    out_current[0] = 0.0
+    for n in range(n_steps):
+        psi = psi + h * (voltage - motor.resistance * i)
+        if psi < 0.0:
+            psi = 0.0
+        i = bilinear(flux_current, x, psi * motor.psi_scale)
+        out_current[n + 1] = i
 
 
-@njit(cache=True)
-def torque_lookup(flux: np.ndarray, x: float, y: float, n_th: int, n_psi: int) -> float:
-    """Bilinear torque only (see :func:`flux_lookup`)."""
-    j = int(x)
-    wx = x - j
-    k = int(y)
-    if k > n_psi - 1:
-        k = n_psi - 1
-    wy = y - k
-    a0 = flux[j, k, 1]
-    a1 = flux[j, k + 1, 1]
-    b0 = flux[j + 1, k, 1]
-    b1 = flux[j + 1, k + 1, 1]
-    ia = a0 + (a1 - a0) * wy
-    ib = b0 + (b1 - b0) * wy
-    return float(ia + (ib - ia) * wx)
+@kernel_part
+def freewheel_slope(
+    motor: MotorConstants,
+    inverse_inductance: np.ndarray,
+    motional_current_rate: np.ndarray,
+    x: float,
+    i: float,
+    speed: float,
+) -> tuple[float, float]:
+    """(di/dt [A/s] of a freewheeling phase (U = 0), 1 / L_inc [1/H]) at the table angle
+    x = theta theta_scale and the current i [A], speed omega [rad/s]:
+
+        di/dt = -(R i + omega dpsi/dtheta) / L_inc = -R i [1/L_inc] - omega [(dpsi/dtheta)/L_inc]
+
+    from the freewheel tables.
+    """
+    y = i * motor.current_scale
+    inv_l = bilinear_fastmath(inverse_inductance, x, y)
+    rate = bilinear_fastmath(motional_current_rate, x, y)
+    return -motor.resistance * i * inv_l - speed * rate, inv_l
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract", "nsz", "arcp"})
+@kernel_part
+def phase_angle(theta: float, k: int, motor: MotorConstants) -> float:
+    """theta_k = (theta - k eps) mod tau_r [rad] for a rotor angle theta in [0, tau_r)."""
+    thk = theta - k * motor.stroke
+    if thk < 0.0:
+        thk += motor.pitch
+    return thk
+
+
+@kernel_part
+def electromagnetic_torque(
+    theta: float, phase_state: np.ndarray, motor: MotorConstants, flux_torque: np.ndarray
+) -> float:
+    """sum_k T(theta_k, psi_k) over the energised phases [N m], from the flux table."""
+    total = 0.0
+    for k in range(motor.phases):
+        psi = phase_state[k].psi
+        if psi > 0.0:
+            x = phase_angle(theta, k, motor) * motor.theta_scale
+            total += bilinear_fastmath(flux_torque, x, psi * motor.psi_scale)
+    return total
+
+
+@kernel_part
+def speed_controller(
+    loop: SpeedLoop, speed: float, integrator: float, dt_ctrl: float
+) -> tuple[float, float]:
+    """(T*, I) of the speed PI (:class:`SpeedLoop`) at a tick, conditional integration."""
+    e = loop.speed_reference - speed
+    unsat = loop.kp * e + integrator
+    t_lim = loop.torque_limit
+    if not ((unsat >= t_lim and e > 0.0) or (unsat <= -t_lim and e < 0.0)):
+        integrator += loop.ki * e * dt_ctrl
+    tref = loop.kp * e + integrator
+    if tref > t_lim:
+        tref = t_lim
+    elif tref < -t_lim:
+        tref = -t_lim
+    return tref, integrator
+
+
+@kernel_part
+def update_references(
+    theta: float,
+    tref: float,
+    speed: float,
+    inv_dt_ctrl: float,
+    phase_state: np.ndarray,
+    motor: MotorConstants,
+    current_reference: np.ndarray,
+    inverse_inductance: np.ndarray,
+    motional_current_rate: np.ndarray,
+) -> bool:
+    """The phases' current references, bands and chopping decisions at a tick (module
+    docstring); returns whether a reference was lowered to I_max - b (clamped).
+
+    i*_k = ref(theta_k, u) with u = min(1, sqrt(|T*| / T_scale)) (braking at tau_r - theta_k),
+    0 outside the motoring window; b_k = max(b narrowed to max(i*, b/2) below b,
+    V_dc MIN_BAND_CROSSING_TIME / (2 L_inc(theta_k, i*_k))); soft chopping freewheels in fall
+    (rise) mode if di/dt|_(U=0) - di*/dt < -2 b_k / SOFT_CHOP_CROSSING_TIME (> +...).
+    """
+    u = math.sqrt(abs(tref) * (1.0 / motor.torque_scale))
+    if u > 1.0:
+        u = 1.0
+    y = u * (current_reference.shape[1] - 1)
+    band_floor = 0.5 * motor.band
+    half_v_tau = 0.5 * motor.bus_voltage * MIN_BAND_CROSSING_TIME
+    slew_min = 2.0 / SOFT_CHOP_CROSSING_TIME  # [1/s] times the band: 2 b / tau
+    any_clamped = False
+    for k in range(motor.phases):
+        ph = phase_state[k]
+        thp = phase_angle(theta, k, motor)
+        thk = motor.pitch - thp if tref < 0.0 else thp
+        if tref == 0.0 or thk < motor.window_on or thk > motor.window_off:
+            ph.current_reference = 0.0
+            continue
+        rk = bilinear_fastmath(current_reference, thk * motor.theta_scale, y)
+        # band of this phase until the next tick, from the reference point (theta_k, i*_k)
+        # only, so it does not depend on the chopping phase
+        bk = motor.band
+        if rk < bk:
+            bk = rk if rk > band_floor else band_floor
+        fw, inv_l = freewheel_slope(
+            motor, inverse_inductance, motional_current_rate, thp * motor.theta_scale, rk, speed
+        )
+        bmin = half_v_tau * inv_l
+        if bk < bmin:
+            bk = bmin
+        if rk + bk > motor.current_limit:
+            # the top of the band is the current limit: the current never exceeds it
+            rk = motor.current_limit - bk
+            any_clamped = True
+        rdot = (rk - ph.current_reference) * inv_dt_ctrl
+        ph.current_reference = rk
+        ph.band = bk
+        if motor.soft_chopping:
+            # chopping mode from the reference point too
+            ph.fall_freewheels = fw - rdot < -slew_min * bk
+            ph.rise_freewheels = fw - rdot > slew_min * bk
+    return any_clamped
+
+
+@kernel_part
+def hysteresis_comparator(
+    mode: int, level: float, i1: float, ph: Record, current_limit: float
+) -> tuple[bool, float, int, float]:
+    """(switched, threshold [A], mode, new level) of the comparator of a referenced phase
+    whose current reaches i1 [A] at the end of the step (module docstring).
+
+    rise mode: at i >= i* + b to fall mode (0 if freewheeling there, else -1); freewheeling in
+    rise mode (soft chopping) at i <= i* - 2b back to +1. Fall mode: at i <= i* - b (if above
+    zero) to rise mode (0 if freewheeling there, else +1); freewheeling at
+    i >= min(i* + 2b, I_max) to -1.
+    """
+    r = ph.current_reference
+    bk = ph.band
+    bk2 = 2.0 * bk
+    switched = False
+    threshold = 0.0
+    new_level = level
+    if mode == RISE:
+        if i1 >= r + bk:
+            switched = True
+            threshold = r + bk
+            mode = FALL
+            new_level = 0.0 if ph.fall_freewheels else -1.0
+        elif level == 0.0 and i1 <= r - bk2 and r - bk2 > 0.0:
+            switched = True
+            threshold = r - bk2
+            new_level = 1.0
+    else:
+        if i1 <= r - bk and r - bk > 0.0:
+            switched = True
+            threshold = r - bk
+            mode = RISE
+            new_level = 0.0 if ph.rise_freewheels else 1.0
+        elif level == 0.0 and i1 >= min(r + bk2, current_limit):
+            switched = True
+            threshold = min(r + bk2, current_limit)
+            new_level = -1.0
+    return switched, threshold, mode, new_level
+
+
+@kernel_part
+def start_level(ph: Record) -> tuple[int, float]:
+    """(mode, switch level s) of an active phase (record ``ph``) at the start of a step:
+    de-fluxing at s = -1 when unreferenced; a phase taking up its reference rises (+1) below
+    it and falls (-1) above it; otherwise the comparator's mode and level carry over."""
+    if ph.current_reference <= 0.0:
+        return DEFLUX, -1.0
+    if ph.mode in (IDLE, DEFLUX):
+        if ph.current < ph.current_reference:
+            return RISE, 1.0
+        return FALL, -1.0
+    return ph.mode, ph.level
+
+
+@kernel_part
+def virtual_current(i0: float, psi0: float, psi1: float) -> float:
+    """The end current [A] of a step whose flux linkage ends at psi1 <= 0: i0 psi1 / psi0
+    (negative, i ~ psi near zero) from psi0 > 0, else 0."""
+    if psi0 > 0.0:
+        return i0 * psi1 / psi0
+    return 0.0
+
+
+@kernel_part
+def crossing_voltage(
+    i0: float, i1: float, threshold: float, level: float, new_level: float, vdc: float
+) -> float:
+    """Mean phase voltage [V] of a step in which the comparator switches from ``level`` to
+    ``new_level`` where i crosses ``threshold``: (alpha s_old + (1 - alpha) s_new) V_dc, with
+    alpha = (threshold - i0) / (i1 - i0) clipped to [0, 1] (0 when i1 = i0)."""
+    den = i1 - i0
+    alpha = 0.0
+    if den != 0.0:
+        alpha = (threshold - i0) / den
+        if alpha < 0.0:
+            alpha = 0.0
+        elif alpha > 1.0:
+            alpha = 1.0
+    return (alpha * level + (1.0 - alpha) * new_level) * vdc
+
+
+@kernel_part
+def zero_crossing(
+    psi0: float, psi1: float, ueff: float, referenced: bool, h: float, vdc: float
+) -> tuple[float, float, int, float]:
+    """(U_eff [V], psi1 [Wb], mode, level) of a step whose flux linkage would end at
+    psi1 <= 0: the diodes block at the fraction f = psi0 / (psi0 - psi1) of the step. An
+    unreferenced phase idles there (U_eff = f U, psi1 = 0); a referenced one (lower threshold
+    below zero) is turned on by the comparator at that instant (U_eff = f U + (1 - f) V_dc,
+    psi1 = (1 - f) h V_dc, rise mode)."""
+    frac = psi0 / (psi0 - psi1) if psi0 > psi1 else 0.0
+    if not referenced:
+        return ueff * frac, 0.0, IDLE, 0.0
+    return ueff * frac + (1.0 - frac) * vdc, (1.0 - frac) * h * vdc, RISE, 1.0
+
+
+@kernel_part
+def speed_segment(
+    ts: np.ndarray, speed: np.ndarray, tm: float, ptr: int
+) -> tuple[float, float, float, int]:
+    """(a, b, t_end, ptr): the prescribed speed omega(t) = a + b t [rad/s] on the sample
+    interval of the samples (ts, speed) (K,) containing tm [s], valid up to t_end (held
+    beyond the last sample: b = 0)."""
+    n = ts.shape[0]
+    while ptr < n - 2 and ts[ptr + 1] <= tm:
+        ptr += 1
+    if tm >= ts[n - 1]:
+        return speed[n - 1], 0.0, np.inf, ptr
+    slope = (speed[ptr + 1] - speed[ptr]) / (ts[ptr + 1] - ts[ptr])
+    return speed[ptr] - slope * ts[ptr], slope, ts[ptr + 1], ptr
+
+
+@kernel_part
+def start_bucket(
+    sums: Record,
+    phase_state: np.ndarray,
+    current_sum: np.ndarray,
+    voltage_sum: np.ndarray,
+    current_low: np.ndarray,
+    current_high: np.ndarray,
+    idle_seen: np.ndarray,
+) -> None:
+    """Reset the running sums of an output bucket: ``sums`` (BUCKET_SUMS record) and the
+    per-phase (m,) current and voltage sums, current min and max, idle flags."""
+    for k in range(phase_state.shape[0]):
+        current_low[k] = np.inf
+        current_high[k] = -np.inf
+        current_sum[k] = 0.0
+        voltage_sum[k] = 0.0
+        idle_seen[k] = phase_state[k].psi <= 0.0
+    sums.torque_sum = 0.0
+    sums.samples = 0
+    sums.torque_min = np.inf
+    sums.torque_max = -np.inf
+    sums.torque_reference_sum = 0.0
+    sums.speed_sum = 0.0
+    sums.untracked_ticks = 0
+    sums.clamped_steps = 0
+
+
+@kernel_part
+def close_bucket(
+    out: KernelOutputs,
+    bucket: int,
+    steps: int,
+    sums: Record,
+    phase_state: np.ndarray,
+    current_sum: np.ndarray,
+    voltage_sum: np.ndarray,
+    current_low: np.ndarray,
+    current_high: np.ndarray,
+    idle_seen: np.ndarray,
+    torque_sample: float,
+    torque_reference: float,
+    speed: float,
+    record_voltage: bool,
+) -> None:
+    """Write bucket ``bucket`` of ``steps`` steps into ``out``: per phase min / max (0 included
+    when the phase was idle in it), mean and last current, mean voltage, the peak current; the
+    torque statistics of its samples (the last torque sample, torque reference and speed when
+    it has none) and its untracked and clamped fractions."""
+    inv = 1.0 / steps
+    for k in range(phase_state.shape[0]):
+        lo = current_low[k]
+        hi = current_high[k]
+        if idle_seen[k]:
+            if lo > 0.0:
+                lo = 0.0
+            if hi < 0.0:
+                hi = 0.0
+        out.current_min[k, bucket] = lo
+        out.current_max[k, bucket] = hi
+        out.current_mean[k, bucket] = current_sum[k] * inv
+        out.current_last[k, bucket] = phase_state[k].current
+        if record_voltage:
+            out.voltage_mean[k, bucket] = voltage_sum[k] * inv
+        if hi > out.peak_current[k]:
+            out.peak_current[k] = hi
+    n = sums.samples
+    tinv = 1.0 / n if n > 0 else 0.0
+    out.torque_mean[bucket] = sums.torque_sum * tinv
+    out.torque_min[bucket] = sums.torque_min if n > 0 else torque_sample
+    out.torque_max[bucket] = sums.torque_max if n > 0 else torque_sample
+    out.torque_reference_mean[bucket] = (
+        sums.torque_reference_sum * tinv if n > 0 else torque_reference
+    )
+    out.speed_mean[bucket] = sums.speed_sum * tinv if n > 0 else speed
+    out.untracked_fraction[bucket] = sums.untracked_ticks * tinv
+    out.clamped_fraction[bucket] = sums.clamped_steps * inv
+
+
+@kernel_part
+def untracked(phase_state: np.ndarray) -> bool:
+    """Whether a referenced phase current is outside [i* - 2b, i* + 2b]."""
+    for k in range(phase_state.shape[0]):
+        ph = phase_state[k]
+        r = ph.current_reference
+        if r > 0.0 and (ph.current < r - 2.0 * ph.band or ph.current > r + 2.0 * ph.band):
+            return True
+    return False
+
+
+@kernel_part
+def all_phases_idle(phase_state: np.ndarray) -> bool:
+    """Whether every phase is de-fluxed and unreferenced (none can start before a tick)."""
+    for k in range(phase_state.shape[0]):
+        if phase_state[k].psi > 0.0 or phase_state[k].current_reference > 0.0:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def motor_kernel(
+    motor: MotorConstants,
+    tables: MotorTables,
+    refs: References,
+    loop: SpeedLoop,
     t0: float,
     h: float,
     n_steps: int,
     n_bucket: int,
     n_ctrl: int,
-    ts: np.ndarray,
-    torque_ref: np.ndarray,
-    speed: np.ndarray,
-    loop: np.ndarray,
-    m: int,
-    R: float,
-    vdc: float,
-    band: float,
-    soft: bool,
-    i_lim: float,
-    flux: np.ndarray,
-    th_scale: float,
-    psi_scale: float,
-    fwt: np.ndarray,
-    i_scale: float,
-    ref: np.ndarray,
-    ref_th_scale: float,
-    torque_scale: float,
-    pitch: float,
-    stroke: float,
-    window_on: float,
-    window_off: float,
     record_voltage: bool,
-    i_min: np.ndarray,
-    i_max: np.ndarray,
-    i_mean: np.ndarray,
-    i_last: np.ndarray,
-    v_mean: np.ndarray,
-    t_mean: np.ndarray,
-    t_min: np.ndarray,
-    t_max: np.ndarray,
-    tref_mean: np.ndarray,
-    w_mean: np.ndarray,
-    untracked: np.ndarray,
-    clamped: np.ndarray,
-    isq: np.ndarray,
-    ebus: np.ndarray,
-    ipeak: np.ndarray,
-    totals: np.ndarray,
-    state: np.ndarray,
+    out: KernelOutputs,
+    drive_state: np.ndarray,
     phase_state: np.ndarray,
 ) -> None:
     """Simulate one motor for n_steps steps of h seconds (see the module docstring).
 
-    Inputs: sample times ts (K,), EM torque reference torque_ref (K,) [N m] and motor speed
-    speed (K,) [rad/s] (ignored in closed loop), closed-loop vector ``loop`` (LOOP_* indices),
-    the motoring window [window_on, window_off] [rad]. ``state`` (ST_SIZE,) and
-    ``phase_state`` (m, PH_SIZE) are the drive's state at the start (:func:`fresh_state`, or a
-    previous run's end) and are overwritten with the state at the end. Step n of this run
-    starts at t = origin + (steps + n) h (ST_T_ORIGIN, ST_STEPS of the state); t0 is only
-    used by a fresh state (ST_STARTED = 0) to read the initial speed.
-    Outputs (preallocated, B = ceil(n_steps / n_bucket) buckets): per phase and bucket (m, B)
-    i_min, i_max, i_mean, i_last [A], v_mean [V]; per bucket (B,) t_mean, t_min, t_max,
-    tref_mean [N m], w_mean [rad/s], untracked (of the ticks), clamped (of the steps)
-    [fractions]; per phase (m,)
-    isq = int i^2 dt [A^2 s], ebus = int U i dt [J], ipeak [A] over this run; totals (TOT_*,
-    the mechanical work split into TOT_EMECH up to the last torque sample and TOT_EMECH_OPEN
-    from it to the final state, which a resumed run counts again from its carried sample).
+    Inputs: the motor (:class:`MotorConstants`, :class:`MotorTables`), the open-loop
+    references (:class:`References`, ignored in closed loop), the speed loop
+    (:class:`SpeedLoop`), buckets of n_bucket steps and a control tick every n_ctrl steps.
+    ``drive_state`` (1,) DRIVE_STATE and ``phase_state`` (m,) PHASE_STATE are the drive's state
+    at the start (:func:`fresh_state`, or a previous run's end) and are overwritten with the
+    state at the end. Step n of this run starts at t = origin + (steps + n) h (time_origin,
+    steps of the state); t0 is only used by a fresh state (started False) to read the initial
+    speed. Outputs: ``out`` (:class:`KernelOutputs`, zeroed, B = ceil(n_steps / n_bucket)
+    buckets); the mechanical work is split into totals.mechanical_work up to the last torque
+    sample and the state's open_work from it to the final state (which a resumed run counts
+    again from its carried sample).
 
     Every n_ctrl steps (a control tick) the reference is updated and the electromagnetic
     torque sum_k T(theta_k, psi_k) is sampled, both at the start of the step; the torque
@@ -366,85 +787,51 @@ def motor_kernel(
     the rotor angle between samples, closed to the final state) use these samples; the
     closed-loop mechanics holds the last sample.
     """
-    n_th = flux.shape[0] - 2
-    n_psi = flux.shape[1] - 1
-    n_u = ref.shape[1] - 1
-    n_samp = ts.shape[0]
-    inv_tscale = 1.0 / torque_scale
-    closed = loop[LOOP_ENABLED] > 0.5
-    J = loop[LOOP_J]
-    Bf = loop[LOOP_B]
-    w_ref = loop[LOOP_WREF]
-    kp = loop[LOOP_KP]
-    ki = loop[LOOP_KI]
-    t_lim = loop[LOOP_TMAX]
-    t_load_at = loop[LOOP_TLOAD_T]
-    t_load = loop[LOOP_TLOAD]
-    integ = state[ST_INTEG]
+    m = motor.phases
+    vdc = motor.bus_voltage
+    flux_current, flux_torque, inverse_inductance, motional_current_rate, current_reference = tables
+    sample_times, torque_samples, speed_samples = refs
+    bus_energy = out.bus_energy
+    current_square = out.current_square
+    st = drive_state[0]
     dt_ctrl = n_ctrl * h
     inv_dt_ctrl = 1.0 / dt_ctrl
-    band_floor = 0.5 * band
-    half_v_tau = 0.5 * vdc * MIN_BAND_CROSSING_TIME
-    slew_min = 2.0 / SOFT_CHOP_CROSSING_TIME  # [1/s] times the band: 2 b / tau
-
-    psi = np.empty(m)
-    cur = np.empty(m)
-    iref = np.empty(m)
-    bandk = np.empty(m)
-    fall_free = np.empty(m, dtype=np.bool_)
-    rise_free = np.empty(m, dtype=np.bool_)
-    lev = np.empty(m)
-    mode = np.empty(m, dtype=np.int64)
     i_start = np.empty(m)
     for k in range(m):
-        psi[k] = phase_state[k, PH_PSI]
-        cur[k] = phase_state[k, PH_CURRENT]
-        iref[k] = phase_state[k, PH_IREF]
-        bandk[k] = phase_state[k, PH_BAND]
-        lev[k] = phase_state[k, PH_LEVEL]
-        mode[k] = int(phase_state[k, PH_MODE])
-        fall_free[k] = phase_state[k, PH_FALL_FREE] > 0.5
-        rise_free[k] = phase_state[k, PH_RISE_FREE] > 0.5
-        i_start[k] = cur[k]
+        i_start[k] = phase_state[k].current
+    sums = np.zeros(1, dtype=BUCKET_SUMS)[0]
     idle_seen = np.zeros(m, dtype=np.bool_)
-    bsum_i = np.zeros(m)
-    bsum_v = np.zeros(m)
-    bmin_i = np.zeros(m)
-    bmax_i = np.zeros(m)
+    current_sum = np.zeros(m)
+    voltage_sum = np.zeros(m)
+    current_low = np.zeros(m)
+    current_high = np.zeros(m)
 
-    theta = state[ST_THETA]
-    theta_unwrapped = state[ST_THETA_UNWRAPPED]
+    theta = st.theta
+    theta_unwrapped = st.theta_unwrapped
     ptr_t = 0
     ptr_w = 0
     w_a = 0.0  # speed on the current sample interval: w = w_a + w_b * t
     w_b = 0.0
     w_next = -np.inf  # end of that interval; recomputed when passed
-    if state[ST_STARTED] > 0.5:
-        w = state[ST_SPEED]
-        t_origin = state[ST_T_ORIGIN]
+    if st.started:
+        w = st.speed
+        t_origin = st.time_origin
     else:
-        if closed:
-            w = loop[LOOP_W0]
+        if loop.enabled:
+            w = loop.initial_speed
         else:
-            w, ptr_w = _interp(ts, speed, t0, ptr_w)
+            w, ptr_w = interpolate(sample_times, speed_samples, t0, ptr_w)
         t_origin = t0
-    steps0 = int(state[ST_STEPS])
-    tref = state[ST_TREF]
-    any_clamped = state[ST_ANY_CLAMPED] > 0.5
-    all_idle = state[ST_ALL_IDLE] > 0.5
-    t_sample = state[ST_T_SAMPLE]
-    theta_sample = state[ST_THETA_SAMPLE]
+    steps0 = st.steps
+    tref = st.torque_reference
+    any_clamped = st.any_clamped
+    all_idle = st.all_idle
+    t_sample = st.torque_sample
+    theta_sample = st.theta_sample
+    integ = st.speed_integrator
+    ctrl = st.steps_since_tick
     bucket = 0
     pos = 0
-    ctrl = int(state[ST_CTRL])
-    b_t_sum = 0.0
-    b_t_n = 0
-    b_t_min = 0.0
-    b_t_max = 0.0
-    b_tref_sum = 0.0
-    b_w_sum = 0.0
-    b_untr = 0
-    b_clamp = 0
     e_mech = 0.0
     err2 = 0.0
     ref2 = 0.0
@@ -452,324 +839,168 @@ def motor_kernel(
     for n in range(n_steps):
         t = t_origin + (steps0 + n) * h
         if pos == 0:
-            for k in range(m):
-                bmin_i[k] = np.inf
-                bmax_i[k] = -np.inf
-                bsum_i[k] = 0.0
-                bsum_v[k] = 0.0
-                idle_seen[k] = psi[k] <= 0.0
-            b_t_sum = 0.0
-            b_t_n = 0
-            b_t_min = np.inf
-            b_t_max = -np.inf
-            b_tref_sum = 0.0
-            b_w_sum = 0.0
-            b_untr = 0
-            b_clamp = 0
+            start_bucket(
+                sums, phase_state, current_sum, voltage_sum, current_low, current_high, idle_seen
+            )
 
         # ---- control tick: torque reference and phase current references ---------------------
-        tick = ctrl == 0
-        if tick:
-            if closed:
-                # speed PI with conditional integration (no wind-up while the output is at
-                # its limit and the error would push it further)
-                e = w_ref - w
-                unsat = kp * e + integ
-                if not ((unsat >= t_lim and e > 0.0) or (unsat <= -t_lim and e < 0.0)):
-                    integ += ki * e * dt_ctrl
-                tref = kp * e + integ
-                if tref > t_lim:
-                    tref = t_lim
-                elif tref < -t_lim:
-                    tref = -t_lim
+        if ctrl == 0:
+            if loop.enabled:
+                tref, integ = speed_controller(loop, w, integ, dt_ctrl)
             else:
-                tref, ptr_t = _interp(ts, torque_ref, t, ptr_t)
-            u = math.sqrt(abs(tref) * inv_tscale)
-            if u > 1.0:
-                u = 1.0
-            yu = u * n_u
-            ku = int(yu)
-            if ku > n_u - 1:
-                ku = n_u - 1
-            wu = yu - ku
-            any_clamped = False
-            for k in range(m):
-                thk = theta - k * stroke
-                if thk < 0.0:
-                    thk += pitch
-                if tref < 0.0:
-                    thk = pitch - thk
-                if tref == 0.0 or thk < window_on or thk > window_off:
-                    iref[k] = 0.0
-                    continue
-                xr = thk * ref_th_scale
-                jr = int(xr)
-                wr = xr - jr
-                r0 = ref[jr, ku] + (ref[jr, ku + 1] - ref[jr, ku]) * wu
-                r1 = ref[jr + 1, ku] + (ref[jr + 1, ku + 1] - ref[jr + 1, ku]) * wu
-                rk = r0 + (r1 - r0) * wr
-                # band of this phase until the next tick, from the reference point (theta_k,
-                # i*_k) only, so it does not depend on the chopping phase
-                bk = band
-                if rk < bk:
-                    bk = rk if rk > band_floor else band_floor
-                thp = theta - k * stroke
-                if thp < 0.0:
-                    thp += pitch
-                fw, inv_l = freewheel_slope(fwt, thp * th_scale, rk, i_scale, R, w)
-                bmin = half_v_tau * inv_l
-                if bk < bmin:
-                    bk = bmin
-                if rk + bk > i_lim:
-                    # the top of the band is the current limit: the current never exceeds it
-                    rk = i_lim - bk
-                    any_clamped = True
-                rdot = (rk - iref[k]) * inv_dt_ctrl
-                iref[k] = rk
-                bandk[k] = bk
-                if soft:
-                    # chopping mode from the reference point too
-                    fall_free[k] = fw - rdot < -slew_min * bk
-                    rise_free[k] = fw - rdot > slew_min * bk
+                tref, ptr_t = interpolate(sample_times, torque_samples, t, ptr_t)
+            any_clamped = update_references(
+                theta,
+                tref,
+                w,
+                inv_dt_ctrl,
+                phase_state,
+                motor,
+                current_reference,
+                inverse_inductance,
+                motional_current_rate,
+            )
             # torque sample at the tick instant (state at the start of the step, so the
             # sampling times do not depend on the step), torque error and mechanical work
-            t_total = 0.0
-            untr = False
-            all_idle = True
-            for k in range(m):
-                if psi[k] > 0.0 or iref[k] > 0.0:
-                    all_idle = False
-                if psi[k] > 0.0:
-                    thk = theta - k * stroke
-                    if thk < 0.0:
-                        thk += pitch
-                    t_total += torque_lookup(flux, thk * th_scale, psi[k] * psi_scale, n_th, n_psi)
-                r = iref[k]
-                if r > 0.0 and (cur[k] < r - 2.0 * bandk[k] or cur[k] > r + 2.0 * bandk[k]):
-                    untr = True
+            all_idle = all_phases_idle(phase_state)
+            t_total = electromagnetic_torque(theta, phase_state, motor, flux_torque)
             e_mech += 0.5 * (t_sample + t_total) * (theta_unwrapped - theta_sample)
             t_sample = t_total
             theta_sample = theta_unwrapped
             d = t_total - tref
             err2 += d * d
             ref2 += tref * tref
-            b_t_sum += t_total
-            b_t_n += 1
-            if t_total < b_t_min:
-                b_t_min = t_total
-            if t_total > b_t_max:
-                b_t_max = t_total
-            b_tref_sum += tref
-            b_w_sum += w
-            if untr:
-                b_untr += 1
+            sums.torque_sum += t_total
+            sums.samples += 1
+            if t_total < sums.torque_min:
+                sums.torque_min = t_total
+            if t_total > sums.torque_max:
+                sums.torque_max = t_total
+            sums.torque_reference_sum += tref
+            sums.speed_sum += w
+            if untracked(phase_state):
+                sums.untracked_ticks += 1
         ctrl += 1
         if ctrl == n_ctrl:
             ctrl = 0
 
         # ---- rotor angle over the step (speed at the midpoint: exact for linear samples) ----
-        if not closed:
+        if not loop.enabled:
             tm = t + 0.5 * h
             if tm >= w_next:
-                while ptr_w < n_samp - 2 and ts[ptr_w + 1] <= tm:
-                    ptr_w += 1
-                if tm >= ts[n_samp - 1]:
-                    w_b = 0.0
-                    w_a = speed[n_samp - 1]
-                    w_next = np.inf
-                else:
-                    w_b = (speed[ptr_w + 1] - speed[ptr_w]) / (ts[ptr_w + 1] - ts[ptr_w])
-                    w_a = speed[ptr_w] - w_b * ts[ptr_w]
-                    w_next = ts[ptr_w + 1]
+                w_a, w_b, w_next, ptr_w = speed_segment(sample_times, speed_samples, tm, ptr_w)
             w = w_a + w_b * tm
         dth = w * h
         theta += dth
-        if theta >= pitch:
-            theta -= pitch
+        if theta >= motor.pitch:
+            theta -= motor.pitch
         elif theta < 0.0:
-            theta += pitch
+            theta += motor.pitch
         theta_unwrapped += dth
 
         # ---- phases (none can start before the next tick if all were idle at this one) --------
         for k in range(0 if all_idle else m):
-            r = iref[k]
-            ps = psi[k]
-            if r <= 0.0 and ps <= 0.0:
+            ph = phase_state[k]
+            if ph.current_reference <= 0.0 and ph.psi <= 0.0:
                 continue
-            thk = theta - k * stroke
-            if thk < 0.0:
-                thk += pitch
-            xk = thk * th_scale
-            i0 = cur[k]
-            md = mode[k]
-            if r <= 0.0:
-                lv = -1.0
-                md = DEFLUX
-            elif md in (IDLE, DEFLUX):
-                if i0 < r:
-                    md = RISE
-                    lv = 1.0
-                else:
-                    md = FALL
-                    lv = -1.0
-            else:
-                lv = lev[k]
+            # one step of the phase (module docstring): psi1 = psi0 + h (U - R i0), i1 from
+            # the flux table; a comparator switch inside the step redoes it with the mean
+            # voltage; psi reaching zero idles or restarts the phase
+            x = phase_angle(theta, k, motor) * motor.theta_scale
+            i0 = ph.current
+            ps = ph.psi
+            referenced = ph.current_reference > 0.0
+            md, lv = start_level(ph)
             ueff = lv * vdc
-            ps1 = ps + h * (ueff - R * i0)
+            ps1 = ps + h * (ueff - motor.resistance * i0)
             if ps1 > 0.0:
-                i1 = current_lookup(flux, xk, ps1 * psi_scale, n_th, n_psi)
-            elif ps > 0.0:
-                i1 = i0 * ps1 / ps  # virtual (negative) end current, i ~ psi near zero
+                i1 = bilinear_fastmath(flux_current, x, ps1 * motor.psi_scale)
             else:
-                i1 = 0.0
-            if r > 0.0:
-                bk = bandk[k]
-                bk2 = 2.0 * bk
-                sw = False
-                thr = 0.0
-                lv_new = lv
-                if md == RISE:
-                    if i1 >= r + bk:
-                        sw = True
-                        thr = r + bk
-                        md = FALL
-                        lv_new = 0.0 if fall_free[k] else -1.0
-                    elif lv == 0.0 and i1 <= r - bk2 and r - bk2 > 0.0:
-                        sw = True
-                        thr = r - bk2
-                        lv_new = 1.0
-                else:
-                    if i1 <= r - bk and r - bk > 0.0:
-                        sw = True
-                        thr = r - bk
-                        md = RISE
-                        lv_new = 0.0 if rise_free[k] else 1.0
-                    elif lv == 0.0 and i1 >= min(r + bk2, i_lim):
-                        sw = True
-                        thr = min(r + bk2, i_lim)
-                        lv_new = -1.0
-                if sw:
-                    # the comparator switches where i crosses thr inside the step
-                    den = i1 - i0
-                    alpha = 0.0
-                    if den != 0.0:
-                        alpha = (thr - i0) / den
-                        if alpha < 0.0:
-                            alpha = 0.0
-                        elif alpha > 1.0:
-                            alpha = 1.0
-                    ueff = (alpha * lv + (1.0 - alpha) * lv_new) * vdc
+                i1 = virtual_current(i0, ps, ps1)
+            if referenced:
+                switched, threshold, md, lv_new = hysteresis_comparator(
+                    md, lv, i1, ph, motor.current_limit
+                )
+                if switched:
+                    ueff = crossing_voltage(i0, i1, threshold, lv, lv_new, vdc)
                     lv = lv_new
-                    ps1 = ps + h * (ueff - R * i0)
+                    ps1 = ps + h * (ueff - motor.resistance * i0)
                     if ps1 > 0.0:
-                        i1 = current_lookup(flux, xk, ps1 * psi_scale, n_th, n_psi)
+                        i1 = bilinear_fastmath(flux_current, x, ps1 * motor.psi_scale)
             if ps1 <= 0.0:
-                # the current reaches zero inside the step (fraction frac); the diodes block it
-                frac = ps / (ps - ps1) if ps > ps1 else 0.0
-                if r <= 0.0:
-                    ueff = ueff * frac
-                    ps1 = 0.0
-                    i1 = 0.0
-                    md = IDLE
-                    lv = 0.0
-                    idle_seen[k] = True
-                else:
-                    # still referenced (lower threshold below zero): the comparator turns the
-                    # phase on at that instant
-                    ueff = ueff * frac + (1.0 - frac) * vdc
-                    ps1 = (1.0 - frac) * h * vdc
-                    i1 = current_lookup(flux, xk, ps1 * psi_scale, n_th, n_psi)
-                    md = RISE
-                    lv = 1.0
-            psi[k] = ps1
-            cur[k] = i1
-            lev[k] = lv
-            mode[k] = md
-            ebus[k] += ueff * (i0 + i1)
-            isq[k] += i1 * i1
-            bsum_i[k] += i1
+                ueff, ps1, md, lv = zero_crossing(ps, ps1, ueff, referenced, h, vdc)
+                i1 = (
+                    bilinear_fastmath(flux_current, x, ps1 * motor.psi_scale) if referenced else 0.0
+                )
+            ph.psi = ps1
+            ph.current = i1
+            ph.level = lv
+            ph.mode = md
+            bus_energy[k] += ueff * (i0 + i1)
+            current_square[k] += i1 * i1
+            current_sum[k] += i1
             if record_voltage:
-                bsum_v[k] += ueff
-            if i1 < bmin_i[k]:
-                bmin_i[k] = i1
-            if i1 > bmax_i[k]:
-                bmax_i[k] = i1
+                voltage_sum[k] += ueff
+            if i1 < current_low[k]:
+                current_low[k] = i1
+            if i1 > current_high[k]:
+                current_high[k] = i1
+            if md == IDLE:  # de-fluxed in this step
+                idle_seen[k] = True
 
         # ---- mechanics (closed loop) and accumulators ----------------------------------------
-        if closed:
-            tl = t_load if t + h > t_load_at else 0.0
-            w += h * (t_sample - tl - Bf * w) / J
+        if loop.enabled:
+            tl = loop.load_torque if t + h > loop.load_time else 0.0
+            w += h * (t_sample - tl - loop.friction * w) / loop.inertia
         if any_clamped:
-            b_clamp += 1
+            sums.clamped_steps += 1
 
         pos += 1
         if pos == n_bucket or n == n_steps - 1:
-            inv = 1.0 / pos
-            for k in range(m):
-                lo = bmin_i[k]
-                hi = bmax_i[k]
-                if idle_seen[k]:
-                    if lo > 0.0:
-                        lo = 0.0
-                    if hi < 0.0:
-                        hi = 0.0
-                i_min[k, bucket] = lo
-                i_max[k, bucket] = hi
-                i_mean[k, bucket] = bsum_i[k] * inv
-                i_last[k, bucket] = cur[k]
-                if record_voltage:
-                    v_mean[k, bucket] = bsum_v[k] * inv
-                if hi > ipeak[k]:
-                    ipeak[k] = hi
-            tinv = 1.0 / b_t_n if b_t_n > 0 else 0.0
-            t_mean[bucket] = b_t_sum * tinv
-            t_min[bucket] = b_t_min if b_t_n > 0 else t_sample
-            t_max[bucket] = b_t_max if b_t_n > 0 else t_sample
-            tref_mean[bucket] = b_tref_sum * tinv if b_t_n > 0 else tref
-            w_mean[bucket] = b_w_sum * tinv if b_t_n > 0 else w
-            untracked[bucket] = b_untr * tinv
-            clamped[bucket] = b_clamp * inv
+            close_bucket(
+                out,
+                bucket,
+                pos,
+                sums,
+                phase_state,
+                current_sum,
+                voltage_sum,
+                current_low,
+                current_high,
+                idle_seen,
+                t_sample,
+                tref,
+                w,
+                record_voltage,
+            )
             bucket += 1
             pos = 0
 
     # the mechanical work from the last torque sample to the final state (not yet closed: a
     # resumed run continues the trapezoid from the carried sample)
-    t_total = 0.0
+    t_total = electromagnetic_torque(theta, phase_state, motor, flux_torque)
+    totals = out.totals[0]
+    totals.mechanical_work = e_mech
+    totals.torque_error_square = err2 * dt_ctrl
+    totals.torque_reference_square = ref2 * dt_ctrl
     for k in range(m):
-        if psi[k] > 0.0:
-            thk = theta - k * stroke
-            if thk < 0.0:
-                thk += pitch
-            t_total += torque_lookup(flux, thk * th_scale, psi[k] * psi_scale, n_th, n_psi)
-    totals[TOT_EMECH] = e_mech
-    totals[TOT_EMECH_OPEN] = 0.5 * (t_sample + t_total) * (theta_unwrapped - theta_sample)
-    totals[TOT_ERR2] = err2 * dt_ctrl
-    totals[TOT_REF2] = ref2 * dt_ctrl
-    totals[TOT_THETA] = theta_unwrapped
-    totals[TOT_SPEED] = w
-    for k in range(m):
-        phase_state[k, PH_PSI] = psi[k]
-        phase_state[k, PH_CURRENT] = cur[k]
-        phase_state[k, PH_IREF] = iref[k]
-        phase_state[k, PH_BAND] = bandk[k]
-        phase_state[k, PH_LEVEL] = lev[k]
-        phase_state[k, PH_MODE] = mode[k]
-        phase_state[k, PH_FALL_FREE] = 1.0 if fall_free[k] else 0.0
-        phase_state[k, PH_RISE_FREE] = 1.0 if rise_free[k] else 0.0
         # trapezoidal rules: sum_n (i_n^2 + i_n+1^2)/2 = sum_n i_n+1^2 - i_end^2/2 + i_0^2/2
-        isq[k] = h * (isq[k] - 0.5 * cur[k] * cur[k] + 0.5 * i_start[k] * i_start[k])
-        ebus[k] = 0.5 * h * ebus[k]
-    state[ST_THETA] = theta
-    state[ST_THETA_UNWRAPPED] = theta_unwrapped
-    state[ST_SPEED] = w
-    state[ST_TREF] = tref
-    state[ST_CTRL] = ctrl
-    state[ST_ANY_CLAMPED] = 1.0 if any_clamped else 0.0
-    state[ST_ALL_IDLE] = 1.0 if all_idle else 0.0
-    state[ST_T_SAMPLE] = t_sample
-    state[ST_THETA_SAMPLE] = theta_sample
-    state[ST_INTEG] = integ
-    state[ST_STARTED] = 1.0
-    state[ST_T_ORIGIN] = t_origin
-    state[ST_STEPS] = steps0 + n_steps
-    state[ST_EMECH_OPEN] = totals[TOT_EMECH_OPEN]
+        i_end = phase_state[k].current
+        current_square[k] = h * (
+            current_square[k] - 0.5 * i_end * i_end + 0.5 * i_start[k] * i_start[k]
+        )
+        bus_energy[k] = 0.5 * h * bus_energy[k]
+    st.theta = theta
+    st.theta_unwrapped = theta_unwrapped
+    st.speed = w
+    st.torque_reference = tref
+    st.steps_since_tick = ctrl
+    st.any_clamped = any_clamped
+    st.all_idle = all_idle
+    st.torque_sample = t_sample
+    st.theta_sample = theta_sample
+    st.speed_integrator = integ
+    st.started = True
+    st.time_origin = t_origin
+    st.steps = steps0 + n_steps
+    st.open_work = 0.5 * (t_sample + t_total) * (theta_unwrapped - theta_sample)

@@ -23,12 +23,12 @@ from typing import Any
 
 import numpy as np
 
+from model.srm.drive import SpeedLoop
 from model.srm.params import MotorParams, _profile_data, motor_6_4_linear
 from model.srm.simulate import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_STEP,
     MotorRun,
-    _closed_loop_vector,
     run_motor,
 )
 
@@ -58,7 +58,8 @@ def simulate_speed_loop(
     initial_rotor_angle: float = 0.0,
 ) -> MotorRun:
     """Run the closed speed loop from ``initial_speed``; see the module docstring."""
-    loop = _closed_loop_vector(
+    loop = SpeedLoop(
+        enabled=True,
         inertia=case.rotor_inertia,
         friction=motor.friction,
         speed_reference=case.speed_reference,
@@ -68,7 +69,6 @@ def simulate_speed_loop(
         load_time=case.load_time,
         load_torque=case.load_torque,
         initial_speed=initial_speed,
-        enabled=True,
     )
     ts = np.array([0.0, case.duration])
     zeros = np.zeros(2)

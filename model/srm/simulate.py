@@ -36,7 +36,8 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -69,57 +70,64 @@ LIMIT_FRACTION = 0.05
 class DriveState:
     """The carried state of one motor's drive between kernel runs (see :mod:`model.srm.drive`).
 
-    vector: (ST_SIZE,) drive state at the ``drive.ST_*`` indices (rotor angle wrapped and
-    unwrapped [rad], speed [rad/s], torque reference [N m], steps since the last control tick,
-    tick flags, last torque sample [N m] and its angle [rad], speed-PI integrator [N m],
-    started flag, time origin [s], steps since it). phases: (m, PH_SIZE) per-phase state at the
-    ``drive.PH_*`` columns (flux linkage [Wb], current [A], current reference [A], half-band
-    [A], switch level, hysteresis mode, soft-chopping decisions). The arrays are never
-    modified in place by :func:`run_motor` (it works on copies).
+    drive: (1,) structured array of :data:`model.srm.drive.DRIVE_STATE` (rotor angle wrapped
+    and unwrapped [rad], speed [rad/s], torque reference [N m], steps since the last control
+    tick, tick flags, last torque sample [N m] and its angle [rad], speed-PI integrator [N m],
+    started flag, time origin [s], steps since it, open mechanical work [J]). phases: (m,)
+    structured array of :data:`model.srm.drive.PHASE_STATE` (flux linkage [Wb], current [A],
+    current reference [A], half-band [A], switch level, hysteresis mode, soft-chopping
+    decisions). The arrays are never modified in place by :func:`run_motor` (it works on
+    copies).
     """
 
-    vector: FloatArray
-    phases: FloatArray
+    drive: NDArray[np.void]
+    phases: NDArray[np.void]
 
     @classmethod
     def fresh(cls, motor: MotorParams, initial_rotor_angle: float = 0.0) -> DriveState:
         """De-energised phases, the rotor at ``initial_rotor_angle`` [rad]; no time yet."""
         tab = drive_tables(motor)
-        vec, ph = drive.fresh_state(
+        drive_state, phase_state = drive.fresh_state(
             motor.phases, float(motor.hysteresis_band), float(initial_rotor_angle), tab.pitch
         )
-        return cls(vec, ph)
+        return cls(drive_state, phase_state)
 
     def copy(self) -> DriveState:
         """An independent copy."""
-        return DriveState(self.vector.copy(), self.phases.copy())
+        return DriveState(self.drive.copy(), self.phases.copy())
 
     @property
     def started(self) -> bool:
         """Whether a run has already advanced this state."""
-        return bool(self.vector[drive.ST_STARTED] > 0.5)
+        return bool(self.drive["started"][0])
 
     def time_at(self, step: float) -> float:
         """Time reached by the run(s) that produced this state, with step h [s]: origin +
         steps h; NaN for a fresh state."""
         if not self.started:
             return math.nan
-        return float(self.vector[drive.ST_T_ORIGIN] + self.vector[drive.ST_STEPS] * step)
+        return float(self.drive["time_origin"][0] + self.drive["steps"][0] * step)
 
     @property
     def flux_linkage(self) -> FloatArray:
         """(m,) phase flux linkages [Wb] (a copy)."""
-        return np.array(self.phases[:, drive.PH_PSI], dtype=np.float64)
+        return np.array(self.phases["psi"], dtype=np.float64)
 
     @property
     def current(self) -> FloatArray:
         """(m,) phase currents [A] (a copy)."""
-        return np.array(self.phases[:, drive.PH_CURRENT], dtype=np.float64)
+        return np.array(self.phases["current"], dtype=np.float64)
 
     @property
     def rotor_angle(self) -> float:
         """Unwrapped rotor angle [rad]."""
-        return float(self.vector[drive.ST_THETA_UNWRAPPED])
+        return float(self.drive["theta_unwrapped"][0])
+
+    @property
+    def open_work(self) -> float:
+        """Mechanical work from the last torque sample to the end of the run that ended here,
+        which the next run counts again [J]."""
+        return float(self.drive["open_work"][0])
 
 
 @dataclass(frozen=True)
@@ -188,32 +196,6 @@ class MotorRun:
         return self.copper_energy / self.total_time
 
 
-def _closed_loop_vector(
-    inertia: float = 1.0,
-    friction: float = 0.0,
-    speed_reference: float = 0.0,
-    kp: float = 0.0,
-    ki: float = 0.0,
-    torque_limit: float = 0.0,
-    load_time: float = 0.0,
-    load_torque: float = 0.0,
-    initial_speed: float = 0.0,
-    enabled: bool = False,
-) -> FloatArray:
-    v = np.zeros(drive.LOOP_SIZE)
-    v[drive.LOOP_ENABLED] = 1.0 if enabled else 0.0
-    v[drive.LOOP_J] = inertia
-    v[drive.LOOP_B] = friction
-    v[drive.LOOP_WREF] = speed_reference
-    v[drive.LOOP_KP] = kp
-    v[drive.LOOP_KI] = ki
-    v[drive.LOOP_TMAX] = torque_limit
-    v[drive.LOOP_TLOAD_T] = load_time
-    v[drive.LOOP_TLOAD] = load_torque
-    v[drive.LOOP_W0] = initial_speed
-    return v
-
-
 def _counts(
     duration: float, step: float, output_period: float, control_period: float
 ) -> tuple[int, int, int]:
@@ -233,130 +215,44 @@ def _counts(
     return n_steps, n_bucket, n_ctrl
 
 
-@dataclass
-class KernelOutputs:
-    """Output buffers of :func:`model.srm.drive.motor_kernel` for m phases and nb buckets
-    (voltages only if requested); shapes and units as in :class:`MotorRun`."""
-
-    cmin: FloatArray
-    cmax: FloatArray
-    cmean: FloatArray
-    clast: FloatArray
-    vmean: FloatArray
-    tmean: FloatArray
-    tmin: FloatArray
-    tmax: FloatArray
-    trefm: FloatArray
-    wm: FloatArray
-    untr: FloatArray
-    clamp: FloatArray
-    isq: FloatArray
-    ebus: FloatArray
-    ipeak: FloatArray
-    totals: FloatArray
-
-    @classmethod
-    def allocate_pair(cls, m: int, nb: int) -> tuple[KernelOutputs, KernelOutputs, KernelOutputs]:
-        """Zeroed buffers of two motors (no voltages): (both, left, right), where ``both``
-        holds arrays with a leading motor axis of 2 and ``left``, ``right`` are its rows
-        (views, contiguous), for the kernel to write the two motors into one array each."""
-        both = cls(
-            cmin=np.zeros((2, m, nb)),
-            cmax=np.zeros((2, m, nb)),
-            cmean=np.zeros((2, m, nb)),
-            clast=np.zeros((2, m, nb)),
-            vmean=np.zeros((2, m, 1)),
-            tmean=np.zeros((2, nb)),
-            tmin=np.zeros((2, nb)),
-            tmax=np.zeros((2, nb)),
-            trefm=np.zeros((2, nb)),
-            wm=np.zeros((2, nb)),
-            untr=np.zeros((2, nb)),
-            clamp=np.zeros((2, nb)),
-            isq=np.zeros((2, m)),
-            ebus=np.zeros((2, m)),
-            ipeak=np.zeros((2, m)),
-            totals=np.zeros((2, drive.TOT_SIZE)),
-        )
-        names = [f.name for f in fields(cls)]
-        rows = tuple(cls(**{n: getattr(both, n)[i] for n in names}) for i in (0, 1))
-        return both, rows[0], rows[1]
-
-    @classmethod
-    def allocate(cls, m: int, nb: int, include_voltages: bool = False) -> KernelOutputs:
-        """Zeroed buffers."""
-        return cls(
-            cmin=np.zeros((m, nb)),
-            cmax=np.zeros((m, nb)),
-            cmean=np.zeros((m, nb)),
-            clast=np.zeros((m, nb)),
-            vmean=np.zeros((m, nb if include_voltages else 1)),
-            tmean=np.zeros(nb),
-            tmin=np.zeros(nb),
-            tmax=np.zeros(nb),
-            trefm=np.zeros(nb),
-            wm=np.zeros(nb),
-            untr=np.zeros(nb),
-            clamp=np.zeros(nb),
-            isq=np.zeros(m),
-            ebus=np.zeros(m),
-            ipeak=np.zeros(m),
-            totals=np.zeros(drive.TOT_SIZE),
-        )
-
-
-#: the motor's constants and tables in the kernel's argument order (m, R, V_dc, b, soft,
-#: I_max, flux table, theta and psi scales, freewheel table, current scale, reference table,
-#: its theta scale, T_scale, pitch, stroke, motoring window on / off [rad])
-KernelConstants = tuple[
-    int,
-    float,
-    float,
-    float,
-    bool,
-    float,
-    FloatArray,
-    float,
-    float,
-    FloatArray,
-    float,
-    FloatArray,
-    float,
-    float,
-    float,
-    float,
-    float,
-    float,
-]
-
-
-def kernel_constants(motor: MotorParams) -> KernelConstants:
-    """The arguments of :func:`model.srm.drive.motor_kernel` that depend on the motor only."""
+@cache
+def motor_constants(motor: MotorParams) -> drive.MotorConstants:
+    """The motor's scalar constants for :func:`model.srm.drive.motor_kernel` (cached per
+    parameter set)."""
     tab: DriveTables = drive_tables(motor)
-    return (
-        int(motor.phases),
-        float(motor.phase_resistance),
-        float(motor.bus_voltage),
-        float(motor.hysteresis_band),
-        motor.chopping == "soft",
-        float(motor.current_limit),
-        tab.flux,
-        tab.theta_scale,
-        tab.psi_scale,
-        tab.freewheel,
-        tab.current_scale,
-        tab.ref,
-        tab.theta_scale,
-        tab.torque_scale,
-        tab.pitch,
-        tab.stroke,
-        math.radians(motor.turn_on_angle) - 1e-9,
-        math.radians(motor.turn_off) + 1e-9,
+    return drive.MotorConstants(
+        phases=int(motor.phases),
+        resistance=float(motor.phase_resistance),
+        bus_voltage=float(motor.bus_voltage),
+        band=float(motor.hysteresis_band),
+        soft_chopping=motor.chopping == "soft",
+        current_limit=float(motor.current_limit),
+        pitch=tab.pitch,
+        stroke=tab.stroke,
+        window_on=math.radians(motor.turn_on_angle) - 1e-9,
+        window_off=math.radians(motor.turn_off) + 1e-9,
+        theta_scale=tab.theta_scale,
+        psi_scale=tab.psi_scale,
+        current_scale=tab.current_scale,
+        torque_scale=tab.torque_scale,
+    )
+
+
+@cache
+def motor_tables(motor: MotorParams) -> drive.MotorTables:
+    """The motor's tables for :func:`model.srm.drive.motor_kernel` (cached per parameter set)."""
+    tab: DriveTables = drive_tables(motor)
+    return drive.MotorTables(
+        flux_current=tab.flux_current,
+        flux_torque=tab.flux_torque,
+        inverse_inductance=tab.inverse_inductance,
+        motional_current_rate=tab.motional_current_rate,
+        current_reference=tab.current_reference,
     )
 
 
 def run_kernel(
-    constants: KernelConstants,
+    motor: MotorParams,
     t0: float,
     step: float,
     n_steps: int,
@@ -365,46 +261,33 @@ def run_kernel(
     sample_times: FloatArray,
     torque_reference: FloatArray,
     speed: FloatArray,
-    loop: FloatArray,
+    loop: drive.SpeedLoop,
     include_voltages: bool,
-    out: KernelOutputs,
-    state: FloatArray,
-    phase_state: FloatArray,
+    out: drive.KernelOutputs,
+    state: DriveState,
 ) -> None:
     """One call of :func:`model.srm.drive.motor_kernel` with the motor's
-    :func:`kernel_constants`; ``out`` must hold ceil(n_steps / n_bucket) buckets (zeroed
-    ``ipeak``, ``isq``, ``ebus``); ``state`` (ST_SIZE,) and ``phase_state`` (m, PH_SIZE) are
-    advanced in place."""
+    :func:`motor_constants` and :func:`motor_tables`; ``out`` must hold
+    ceil(n_steps / n_bucket) buckets (zeroed); ``state``'s arrays are advanced in place."""
+    refs = drive.References(
+        np.ascontiguousarray(sample_times, dtype=np.float64),
+        np.ascontiguousarray(torque_reference, dtype=np.float64),
+        np.ascontiguousarray(speed, dtype=np.float64),
+    )
     drive.motor_kernel(
+        motor_constants(motor),
+        motor_tables(motor),
+        refs,
+        loop,
         float(t0),
         float(step),
         int(n_steps),
         int(n_bucket),
         int(n_ctrl),
-        np.ascontiguousarray(sample_times, dtype=np.float64),
-        np.ascontiguousarray(torque_reference, dtype=np.float64),
-        np.ascontiguousarray(speed, dtype=np.float64),
-        np.ascontiguousarray(loop, dtype=np.float64),
-        *constants,
         include_voltages,
-        out.cmin,
-        out.cmax,
-        out.cmean,
-        out.clast,
-        out.vmean,
-        out.tmean,
-        out.tmin,
-        out.tmax,
-        out.trefm,
-        out.wm,
-        out.untr,
-        out.clamp,
-        out.isq,
-        out.ebus,
-        out.ipeak,
-        out.totals,
-        state,
-        phase_state,
+        out,
+        state.drive,
+        state.phases,
     )
 
 
@@ -430,13 +313,13 @@ def run_motor(
     output_period: float = DEFAULT_OUTPUT_PERIOD,
     control_period: float = DEFAULT_CONTROL_PERIOD,
     include_voltages: bool = False,
-    closed_loop: FloatArray | None = None,
+    closed_loop: drive.SpeedLoop | None = None,
     state: DriveState | None = None,
 ) -> MotorRun:
     """Simulate one motor from t0 for ``duration`` seconds (low level; no input checks).
 
     ``torque_reference`` is the electromagnetic torque reference T* at ``sample_times``
-    (friction compensation, if any, already added); ``closed_loop`` (LOOP_* vector) replaces
+    (friction compensation, if any, already added); ``closed_loop`` (enabled) replaces
     the prescribed speed and torque by the mechanical model with its speed PI.
 
     ``state``: resume from a previous run's ``end_state`` (not modified; the rotor angle is
@@ -455,16 +338,16 @@ def run_motor(
             if abs(reached - t0) > 0.5 * step:
                 raise ValueError(f"state reached t = {reached} s, the run starts at t0 = {t0} s")
     field_start = (
-        _field_energy(motor, float(start.vector[drive.ST_THETA_UNWRAPPED]), start.flux_linkage)
+        _field_energy(motor, start.rotor_angle, start.flux_linkage)
         if np.any(start.flux_linkage > 0.0)
         else 0.0
     )
     nb = math.ceil(n_steps / n_bucket)
-    out = KernelOutputs.allocate(m, nb, include_voltages)
-    loop = closed_loop if closed_loop is not None else _closed_loop_vector()
+    out = drive.KernelOutputs.allocate(m, nb, include_voltages)
+    loop = closed_loop if closed_loop is not None else drive.SpeedLoop()
     end = start.copy()
     run_kernel(
-        kernel_constants(motor),
+        motor,
         t0,
         step,
         n_steps,
@@ -476,53 +359,50 @@ def run_motor(
         loop,
         include_voltages,
         out,
-        end.vector,
-        end.phases,
+        end,
     )
     total_time = n_steps * step
     starts = np.asarray(t0 + np.arange(nb) * n_bucket * step, dtype=np.float64)
     durs = np.full(nb, n_bucket * step)
     durs[-1] = total_time - (nb - 1) * n_bucket * step
-    totals = out.totals
-    theta_end = float(totals[drive.TOT_THETA])
+    totals = out.totals[0]
+    theta_end = end.rotor_angle
     psi_end = end.flux_linkage
     w_field = _field_energy(motor, theta_end, psi_end)
-    copper = float(motor.phase_resistance * np.sum(out.isq))
-    bus = float(np.sum(out.ebus))
+    copper = float(motor.phase_resistance * np.sum(out.current_square))
+    bus = float(np.sum(out.bus_energy))
     # the work of this run: up to its last torque sample, plus the open segment to its end,
     # minus the previous run's open segment, which this run's first sample counts again (so
     # the works of consecutive runs add up to the work of one run)
-    mech = float(
-        totals[drive.TOT_EMECH] + totals[drive.TOT_EMECH_OPEN] - start.vector[drive.ST_EMECH_OPEN]
-    )
+    mech = float(totals["mechanical_work"] + end.open_work - start.open_work)
     return MotorRun(
         t=starts,
         duration=durs,
-        current_min=out.cmin,
-        current_max=out.cmax,
-        current_mean=out.cmean,
-        current_last=out.clast,
-        voltage_mean=out.vmean if include_voltages else None,
-        torque_mean=out.tmean,
-        torque_min=out.tmin,
-        torque_max=out.tmax,
-        torque_reference_mean=out.trefm,
-        speed_mean=out.wm,
-        untracked_fraction=out.untr,
-        clamped_fraction=out.clamp,
-        peak_current=out.ipeak,
-        rms_current=np.sqrt(out.isq / total_time),
+        current_min=out.current_min,
+        current_max=out.current_max,
+        current_mean=out.current_mean,
+        current_last=out.current_last,
+        voltage_mean=out.voltage_mean if include_voltages else None,
+        torque_mean=out.torque_mean,
+        torque_min=out.torque_min,
+        torque_max=out.torque_max,
+        torque_reference_mean=out.torque_reference_mean,
+        speed_mean=out.speed_mean,
+        untracked_fraction=out.untracked_fraction,
+        clamped_fraction=out.clamped_fraction,
+        peak_current=out.peak_current,
+        rms_current=np.sqrt(out.current_square / total_time),
         copper_energy=copper,
         bus_energy=bus,
         mechanical_work=mech,
         field_energy_end=w_field,
         energy_residual=bus - copper - (w_field - field_start) - mech,
-        torque_error_rms=math.sqrt(totals[drive.TOT_ERR2] / total_time),
-        torque_reference_rms=math.sqrt(totals[drive.TOT_REF2] / total_time),
+        torque_error_rms=math.sqrt(totals["torque_error_square"] / total_time),
+        torque_reference_rms=math.sqrt(totals["torque_reference_square"] / total_time),
         psi_end=psi_end,
         current_end=end.current,
         theta_end=theta_end,
-        speed_end=float(totals[drive.TOT_SPEED]),
+        speed_end=float(end.drive["speed"][0]),
         step=float(step),
         control_period=n_ctrl * float(step),
         output_period=n_bucket * float(step),
@@ -826,12 +706,10 @@ def locked_rotor_current(
     out = np.zeros(n_steps + 1)
     theta = float(np.mod(phase_angle, tab.pitch))
     drive.locked_rotor_kernel(
-        tab.flux,
-        tab.theta_scale,
-        tab.psi_scale,
+        motor_constants(motor),
+        motor_tables(motor).flux_current,
         theta,
         float(voltage),
-        float(motor.phase_resistance),
         float(step),
         int(n_steps),
         out,

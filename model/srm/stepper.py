@@ -39,17 +39,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from model.srm.drive import KernelOutputs, SpeedLoop
 from model.srm.params import MotorParams, default_motor
 from model.srm.simulate import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_OUTPUT_PERIOD,
     DEFAULT_STEP,
     DriveState,
-    KernelOutputs,
-    _closed_loop_vector,
     _counts,
     bucket_flags,
-    kernel_constants,
+    motor_tables,
     run_kernel,
 )
 
@@ -143,9 +142,9 @@ class DriveStepper:
             if isinstance(initial_rotor_angle, int | float)
             else (float(initial_rotor_angle[0]), float(initial_rotor_angle[1]))
         )
-        self._constants = kernel_constants(self.motor)  # tables built once
+        motor_tables(self.motor)  # tables built once
         self._states = [DriveState.fresh(self.motor, a) for a in angles]
-        self._loop = _closed_loop_vector()
+        self._loop = SpeedLoop()
 
     @property
     def time(self) -> float:
@@ -205,9 +204,8 @@ class DriveStepper:
         refs = tq + motor.friction * w if motor.friction != 0.0 else tq
         both, left, right = KernelOutputs.allocate_pair(motor.phases, nb)
         for side, out in ((0, left), (1, right)):
-            st = self._states[side]
             run_kernel(
-                self._constants,
+                motor,
                 t_start,
                 self.step,
                 n_steps,
@@ -219,8 +217,7 @@ class DriveStepper:
                 self._loop,
                 False,
                 out,
-                st.vector,
-                st.phases,
+                self._states[side],
             )
         self.steps += n_steps
         total = n_steps * self.step
@@ -230,21 +227,27 @@ class DriveStepper:
         return DriveStep(
             t=starts,
             duration=durs,
-            torque_mean=both.tmean,
-            torque_min=both.tmin,
-            torque_max=both.tmax,
-            motor_torque_mean=both.tmean - motor.friction * both.wm
+            torque_mean=both.torque_mean,
+            torque_min=both.torque_min,
+            torque_max=both.torque_max,
+            motor_torque_mean=both.torque_mean - motor.friction * both.speed_mean
             if motor.friction != 0.0
-            else both.tmean,
-            torque_reference_mean=both.trefm,
-            speed_mean=both.wm,
-            untracked_fraction=both.untr,
-            clamped_fraction=both.clamp,
-            tracking_flag=bucket_flags(motor, both.tmean, both.trefm, both.untr, both.clamp),
-            current_mean=both.cmean,
-            peak_current=both.ipeak,
-            rms_current=np.sqrt(both.isq / total),
+            else both.torque_mean,
+            torque_reference_mean=both.torque_reference_mean,
+            speed_mean=both.speed_mean,
+            untracked_fraction=both.untracked_fraction,
+            clamped_fraction=both.clamped_fraction,
+            tracking_flag=bucket_flags(
+                motor,
+                both.torque_mean,
+                both.torque_reference_mean,
+                both.untracked_fraction,
+                both.clamped_fraction,
+            ),
+            current_mean=both.current_mean,
+            peak_current=both.peak_current,
+            rms_current=np.sqrt(both.current_square / total),
             current_end=np.stack([self._states[0].current, self._states[1].current]),
-            copper_energy=motor.phase_resistance * np.sum(both.isq, axis=1),
-            bus_energy=np.sum(both.ebus, axis=1),
+            copper_energy=motor.phase_resistance * np.sum(both.current_square, axis=1),
+            bus_energy=np.sum(both.bus_energy, axis=1),
         )

@@ -1,24 +1,24 @@
 """Lookup tables the compiled drive kernel reads (built once per motor from the closed forms).
 
-Flux table (current and torque from the flux-linkage state):
+Flux tables (current and torque from the flux-linkage state):
     grid theta_j = j tau_r / N_theta (j = 0..N_theta), psi_k = k psi_max / N_psi (k = 0..N_psi),
-    flux[j, k, 0] = i(theta_j, psi_k)               [A]     (safeguarded Newton inversion)
-    flux[j, k, 1] = T(theta_j, i(theta_j, psi_k))   [N m]   (closed-form co-energy torque)
+    flux_current[j, k] = i(theta_j, psi_k)               [A]     (safeguarded Newton inversion)
+    flux_torque[j, k] = T(theta_j, i(theta_j, psi_k))    [N m]   (closed-form co-energy torque)
     with psi_max = max_theta psi(theta, 1.5 I_max); beyond it the last cell is extrapolated
-    linearly. Current and torque of a state (theta, psi) are read by bilinear interpolation.
-    Shape (N_theta + 2, N_psi + 1, 2): i and T of a node sit side by side; every table has
-    one extra, periodic angle row (row N_theta + 1 = row 1) so the kernel needs no clamp.
+    linearly. Current and torque of a state (theta, psi) are read by bilinear interpolation
+    (:func:`model.srm.drive.bilinear`). Shape (N_theta + 2, N_psi + 1): every table has one
+    extra, periodic angle row (row N_theta + 1 = row 1) so the kernel needs no clamp.
 
-Freewheel table (the chopping-mode decision, evaluated at the reference current):
+Freewheel tables (the chopping-mode decision, evaluated at the reference current):
     grid theta_j as above, i_k = k 1.5 I_max / N_I,
-    freewheel[j, k, 0] = 1 / L_inc(theta_j, i_k)                    [1/H]
-    freewheel[j, k, 1] = dpsi/dtheta(theta_j, i_k) / L_inc(theta_j, i_k)   [A/rad]
+    inverse_inductance[j, k] = 1 / L_inc(theta_j, i_k)                           [1/H]
+    motional_current_rate[j, k] = dpsi/dtheta(theta_j, i_k) / L_inc(theta_j, i_k)  [A/rad]
     so that a freewheeling phase (U = 0) has di/dt = -(R i + omega dpsi/dtheta) / L_inc
-    = -R i [0] - omega [1].
-    Shape (N_theta + 2, N_I + 1, 2).
+    = -R i inverse_inductance - omega motional_current_rate.
+    Shape (N_theta + 2, N_I + 1).
 
 Reference table (phase current reference from the motor torque reference):
-    ref[j, k] = min(I_max, i_T(theta_j, s(theta_j) T_k)),   T_k = T_scale (k / N_u)^2,
+    current_reference[j, k] = min(I_max, i_T(theta_j, s(theta_j) T_k)),   T_k = T_scale (k / N_u)^2,
     with s the effective motoring share of :class:`model.srm.tsf.TorqueSharing` and i_T the
     current giving a phase torque (:meth:`MagneticModel.torque_current`). The torque axis is
     uniform in u = sqrt(T / T_scale), so the low-current part, where i ~ sqrt(T), is linear in
@@ -30,7 +30,6 @@ Reference table (phase current reference from the motor torque reference):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cache
 
@@ -53,9 +52,11 @@ N_I = 256  #: current cells of the freewheel table
 class DriveTables:
     """Tables and scalars of one motor for the kernel (angles rad, SI units)."""
 
-    flux: FloatArray  #: (N_THETA+2, N_PSI+1, 2): current [A], torque [N m]
-    ref: FloatArray  #: (N_THETA+2, N_U+1): phase current reference [A]
-    freewheel: FloatArray  #: (N_THETA+2, N_I+1, 2): 1/L_inc [1/H], (dpsi/dtheta)/L_inc [A/rad]
+    flux_current: FloatArray  #: (N_THETA+2, N_PSI+1): current i(theta, psi) [A]
+    flux_torque: FloatArray  #: (N_THETA+2, N_PSI+1): torque T(theta, i(theta, psi)) [N m]
+    current_reference: FloatArray  #: (N_THETA+2, N_U+1): phase current reference [A]
+    inverse_inductance: FloatArray  #: (N_THETA+2, N_I+1): 1/L_inc(theta, i) [1/H]
+    motional_current_rate: FloatArray  #: (N_THETA+2, N_I+1): (dpsi/dtheta)/L_inc [A/rad]
     current_scale: float  #: N_I / (1.5 I_max) [1/A]
     theta_scale: float  #: N_THETA / tau_r [1/rad]
     psi_scale: float  #: N_PSI / psi_max [1/Wb]
@@ -93,7 +94,6 @@ def drive_tables(motor: MotorParams) -> DriveTables:
     th2, ps2 = np.meshgrid(theta, psi, indexing="ij")
     cur = model.current(th2, ps2)
     tq = model.torque(th2, cur)
-    flux = np.ascontiguousarray(np.stack([cur, tq], axis=-1))
 
     peak = float(np.max(model.torque(theta, motor.current_limit)))
     t_scale = 2.0 * peak
@@ -103,15 +103,15 @@ def drive_tables(motor: MotorParams) -> DriveTables:
     th_r = np.broadcast_to(theta[:, None], tphase.shape)
     iref = model.torque_current(th_r, tphase)
     iref = np.where(share[:, None] > 0.0, np.minimum(iref, motor.current_limit), 0.0)
-    ref = np.ascontiguousarray(iref)
     icur = np.linspace(0.0, i_top, N_I + 1)
     th3, i3 = np.meshgrid(theta, icur, indexing="ij")
     linc = model.incremental_inductance(th3, i3)
-    fw = np.ascontiguousarray(np.stack([1.0 / linc, model.flux_dtheta(th3, i3) / linc], axis=-1))
     return DriveTables(
-        flux=_pad(flux),
-        ref=_pad(ref),
-        freewheel=_pad(fw),
+        flux_current=_pad(cur),
+        flux_torque=_pad(tq),
+        current_reference=_pad(iref),
+        inverse_inductance=_pad(1.0 / linc),
+        motional_current_rate=_pad(model.flux_dtheta(th3, i3) / linc),
         current_scale=N_I / i_top,
         theta_scale=N_THETA / pitch,
         psi_scale=N_PSI / psi_max,
@@ -126,8 +126,3 @@ def drive_tables(motor: MotorParams) -> DriveTables:
 def _pad(a: FloatArray) -> FloatArray:
     """Append theta row N+1 = row 1 (periodic), so a lookup at x <= N needs no clamp."""
     return np.ascontiguousarray(np.concatenate([a, a[1:2]], axis=0))
-
-
-def stroke_rad(motor: MotorParams) -> float:
-    """eps = 2 pi / (m N_r) [rad]."""
-    return 2.0 * math.pi / (motor.phases * motor.rotor_poles)

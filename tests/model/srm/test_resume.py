@@ -82,7 +82,7 @@ def test_ten_chained_runs_equal_one(
     ):
         chained = np.concatenate([getattr(r, name) for r in runs], axis=-1)
         np.testing.assert_array_equal(chained, getattr(one, name), err_msg=name)
-    np.testing.assert_array_equal(runs[-1].end_state.vector, one.end_state.vector)
+    np.testing.assert_array_equal(runs[-1].end_state.drive, one.end_state.drive)
     np.testing.assert_array_equal(runs[-1].end_state.phases, one.end_state.phases)
     mean_one = float(np.mean(one.torque_mean))
     mean_chain = float(np.mean(np.concatenate([r.torque_mean for r in runs])))
@@ -113,7 +113,7 @@ def test_cut_anywhere_gives_the_same_final_state(
     pieces.append(n_total - sum(pieces))
     runs = _chain(motor, ts, tq, w, pieces)
     np.testing.assert_array_equal(runs[-1].end_state.phases, one.end_state.phases)
-    np.testing.assert_array_equal(runs[-1].end_state.vector, one.end_state.vector)
+    np.testing.assert_array_equal(runs[-1].end_state.drive, one.end_state.drive)
     for name in ("copper_energy", "bus_energy", "mechanical_work"):
         total = sum(getattr(r, name) for r in runs)
         assert abs(total - getattr(one, name)) <= 1e-12 * abs(getattr(one, name)), name

@@ -70,13 +70,15 @@ def test_reference_table_reproduces_the_torque(motor: MotorParams) -> None:
     """The kernel's interpolated reference table is within 0.1 % of the closed form."""
     tab = drive_tables(motor)
     tsf = torque_sharing_of(motor)
-    n = tab.ref.shape[0] - 2
+    n = tab.current_reference.shape[0] - 2
     th_nodes = np.linspace(0.0, tab.pitch, n + 1)
     theta = np.linspace(0.0, tab.pitch, 3001)
     for tq in (0.3, 1.0, 2.0):
-        u = math.sqrt(tq / tab.torque_scale) * (tab.ref.shape[1] - 1)
+        u = math.sqrt(tq / tab.torque_scale) * (tab.current_reference.shape[1] - 1)
         k = int(u)
-        col = tab.ref[: n + 1, k] + (tab.ref[: n + 1, k + 1] - tab.ref[: n + 1, k]) * (u - k)
+        col = tab.current_reference[: n + 1, k] + (
+            tab.current_reference[: n + 1, k + 1] - tab.current_reference[: n + 1, k]
+        ) * (u - k)
         ph = tsf.phase_angles(theta)
         cur = np.interp(ph, th_nodes, col)
         produced = np.sum(tsf.model.torque(ph, cur), axis=-1)
