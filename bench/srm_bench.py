@@ -31,14 +31,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from model.params import default_robot
+from model.srm.drives import DriveResult, simulate_drives
 from model.srm.example import example_trajectory
+from model.srm.motor import DEFAULT_CONTROL_PERIOD, DEFAULT_STEP
 from model.srm.params import default_motor
-from model.srm.simulate import (
-    DEFAULT_CONTROL_PERIOD,
-    DEFAULT_STEP,
-    DriveResult,
-    simulate_drives,
-)
 from model.srm.tables import drive_tables
 
 _COMPILE_SNIPPET = """
@@ -46,7 +42,7 @@ import time, numpy as np
 t0 = time.perf_counter()
 from model.params import default_robot
 from model.srm.params import default_motor
-from model.srm.simulate import simulate_drives
+from model.srm.drives import simulate_drives
 from model.srm.tables import drive_tables
 robot, motor = default_robot(), default_motor()
 drive_tables(motor)

@@ -21,6 +21,12 @@ Public API:
   :func:`constant_speed_run`: validation harnesses.
 """
 
+from model.srm.drives import (
+    DriveResult,
+    motor_speeds_from_states,
+    simulate_drives,
+    simulate_drives_from_direct,
+)
 from model.srm.envelope import (
     TorqueSpeedEnvelope,
     base_speed,
@@ -28,22 +34,22 @@ from model.srm.envelope import (
     envelope_torque,
     torque_speed_envelope,
 )
-from model.srm.harness import SpeedLoopCase, published_6_4_case, simulate_speed_loop
+from model.srm.harness import (
+    SpeedLoopCase,
+    constant_speed_run,
+    locked_rotor_current,
+    published_6_4_case,
+    simulate_speed_loop,
+)
 from model.srm.magnetics import MagneticModel, magnetic_model
-from model.srm.params import MotorParams, default_motor, motor_6_4_linear
-from model.srm.simulate import (
+from model.srm.motor import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_OUTPUT_PERIOD,
     DEFAULT_STEP,
-    DriveResult,
     DriveState,
     MotorRun,
-    constant_speed_run,
-    locked_rotor_current,
-    motor_speeds_from_states,
-    simulate_drives,
-    simulate_drives_from_direct,
 )
+from model.srm.params import MotorParams, default_motor, motor_6_4_linear
 from model.srm.stepper import DriveStep, DriveStepper
 from model.srm.tsf import TorqueSharing
 

@@ -9,7 +9,7 @@ current the drive no longer controls, e.g. self-excitation when generating at hi
 
 with the mean taken over two electrical periods (2 tau_r / omega, i.e. 2 m strokes) after one
 period of settling, at constant speed, with the drive's own TSF, hysteresis control, current
-limit and bus voltage (:func:`model.srm.simulate.constant_speed_run`). It is found by bisection
+limit and bus voltage (:func:`model.srm.harness.constant_speed_run`). It is found by bisection
 (``BISECTION_STEPS`` halvings) in [0, T_sat / 0.98], T_sat being the mean torque with a
 saturated reference. At omega = 0 the same definition is applied to the ideal current-fed
 drive (:meth:`TorqueSharing.ideal_torque` averaged over a stroke, with the references clamped
@@ -53,8 +53,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from model.srm.harness import constant_speed_run
+from model.srm.motor import DEFAULT_CONTROL_PERIOD, DEFAULT_STEP
 from model.srm.params import MotorParams, _profile_data, default_motor
-from model.srm.simulate import DEFAULT_CONTROL_PERIOD, DEFAULT_STEP, constant_speed_run
 from model.srm.tables import drive_tables, torque_sharing_of
 
 FloatArray = NDArray[np.float64]
@@ -124,7 +125,15 @@ def _settings() -> dict[str, Any]:
 
 
 #: modules whose source the envelope depends on (their text is part of the cache key)
-_CODE_MODULES = ("drive.py", "tables.py", "tsf.py", "magnetics.py", "simulate.py", "envelope.py")
+_CODE_MODULES = (
+    "drive.py",
+    "tables.py",
+    "tsf.py",
+    "magnetics.py",
+    "motor.py",
+    "harness.py",
+    "envelope.py",
+)
 
 
 @cache

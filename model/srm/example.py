@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from model.direct import simulate
 from model.params import RobotParams
-from model.srm.simulate import motor_speeds_from_states
+from model.srm.drives import motor_speeds_from_states
 
 FloatArray = NDArray[np.float64]
 

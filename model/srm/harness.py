@@ -1,4 +1,12 @@
-"""Closed speed loop around one drive: the harness of the published linear 6/4 reference case.
+"""Harnesses of one motor and its drive: the closed speed loop of the published linear 6/4
+reference case, a constant-speed run and a locked-rotor voltage step.
+
+Constant speed (:func:`constant_speed_run`): the prescribed speed omega and torque
+reference T* are constant over the run; the envelope (:mod:`model.srm.envelope`) is measured
+this way. Locked rotor (:func:`locked_rotor_current`): one phase at a fixed angle,
+psi += h (U - R i), i = i(theta, psi) from the drive's flux table.
+
+Closed speed loop (:func:`simulate_speed_loop`):
 
 Mechanics (one rotor, no gear): J domega/dt = T - T_L(t) - B omega, with J the rotor inertia
 [kg m^2] (passed in: it is a robot/load quantity, never a motor field), B = MotorParams.friction
@@ -9,7 +17,7 @@ Mechanics (one rotor, no gear): J domega/dt = T - T_L(t) - B omega, with J the r
     I += k_i e dt unless k_p e + I is at +-T_max with e pushing further (no wind-up),
 
 and T* is the drive's torque reference (TSF, current references, hysteresis: exactly the
-drive of :func:`model.srm.simulate.simulate_drives`). The speed is integrated with the same
+drive of :func:`model.srm.drives.simulate_drives`). The speed is integrated with the same
 fixed step as the electrical states, holding the last sampled torque between ticks.
 
 In steady state the mean electromagnetic torque equals T_L + B omega*: 1.5 + 0.001 x 100 =
@@ -18,19 +26,26 @@ In steady state the mean electromagnetic torque equals T_L + B omega*: 1.5 + 0.0
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from model.srm.drive import SpeedLoop
-from model.srm.params import MotorParams, _profile_data, motor_6_4_linear
-from model.srm.simulate import (
+from model.srm.drive import SpeedLoop, locked_rotor_kernel
+from model.srm.motor import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_STEP,
     MotorRun,
+    motor_constants,
+    motor_tables,
     run_motor,
 )
+from model.srm.params import MotorParams, _profile_data, motor_6_4_linear
+from model.srm.tables import drive_tables
+
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -70,15 +85,11 @@ def simulate_speed_loop(
         load_torque=case.load_torque,
         initial_speed=initial_speed,
     )
-    ts = np.array([0.0, case.duration])
-    zeros = np.zeros(2)
-    return run_motor(
+    return _constant_inputs_run(
         motor,
         0.0,
+        0.0,
         case.duration,
-        ts,
-        zeros,
-        zeros,
         initial_rotor_angle=initial_rotor_angle,
         step=case.step,
         output_period=output_period,
@@ -98,3 +109,72 @@ def window_mean(run: MotorRun, values: np.ndarray, t_from: float) -> float:
     keep = run.t >= t_from - 1e-12
     w = run.duration[keep]
     return float(np.sum(np.asarray(values)[keep] * w) / np.sum(w))
+
+
+def locked_rotor_current(
+    motor: MotorParams,
+    phase_angle: float,
+    voltage: float,
+    duration: float,
+    step: float = DEFAULT_STEP,
+) -> tuple[FloatArray, FloatArray]:
+    """Locked-rotor voltage step into one phase: (t (N+1,), i (N+1,)) [s, A].
+
+    ``phase_angle`` [rad] from the unaligned position; the same flux-linkage update and flux
+    table as the drive kernel.
+    """
+    tab = drive_tables(motor)
+    n_steps = max(1, math.ceil(duration / step - 1e-9))
+    out = np.zeros(n_steps + 1)
+    theta = float(np.mod(phase_angle, tab.pitch))
+    locked_rotor_kernel(
+        motor_constants(motor),
+        motor_tables(motor).flux_current,
+        theta,
+        float(voltage),
+        float(step),
+        int(n_steps),
+        out,
+    )
+    return np.asarray(np.arange(n_steps + 1) * step, dtype=np.float64), out
+
+
+def constant_speed_run(
+    motor: MotorParams,
+    speed: float,
+    torque: float,
+    duration: float,
+    *,
+    step: float = DEFAULT_STEP,
+    output_period: float | None = None,
+    control_period: float = DEFAULT_CONTROL_PERIOD,
+    initial_rotor_angle: float = 0.0,
+) -> MotorRun:
+    """One motor at constant speed [rad/s] and constant EM torque reference [N m]."""
+    return _constant_inputs_run(
+        motor,
+        speed,
+        torque,
+        duration,
+        initial_rotor_angle=initial_rotor_angle,
+        step=step,
+        output_period=duration if output_period is None else output_period,
+        control_period=control_period,
+    )
+
+
+def _constant_inputs_run(
+    motor: MotorParams, speed: float, torque: float, duration: float, **options: Any
+) -> MotorRun:
+    """:func:`model.srm.motor.run_motor` over [0, duration] with constant speed [rad/s] and
+    torque reference [N m] samples at both ends; ``options`` are passed on."""
+    ts = np.array([0.0, duration])
+    return run_motor(
+        motor,
+        0.0,
+        duration,
+        ts,
+        np.array([torque, torque]),
+        np.array([speed, speed]),
+        **options,
+    )

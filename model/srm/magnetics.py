@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -229,6 +230,33 @@ class FourierLinear(LinearModel):
         )
 
 
+def _safeguarded_newton(
+    residual: Callable[[FloatArray], FloatArray],
+    slope: Callable[[FloatArray], FloatArray],
+    i: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+) -> FloatArray:
+    """The root of an increasing residual(i) in the bracket [lo, hi] (arrays of one shape),
+    elementwise: Newton steps i <- i - residual / slope from i, the bracket narrowed to the
+    iterate's side of the root at each step, an iterate leaving it (or not finite) replaced by
+    the bracket's midpoint; stops when every step is below _REL_TOL max(1, |i|) or its bracket
+    is empty, after _NEWTON_MAX_ITER steps at most."""
+    for _ in range(_NEWTON_MAX_ITER):
+        r = residual(i)
+        lo = np.where(r <= 0.0, i, lo)
+        hi = np.where(r > 0.0, i, hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nxt = i - r / slope(i)
+        bad = (nxt < lo) | (nxt > hi) | ~np.isfinite(nxt)
+        nxt = np.where(bad, 0.5 * (lo + hi), nxt)
+        done = (np.abs(nxt - i) <= _REL_TOL * np.maximum(1.0, np.abs(nxt))) | (hi - lo <= 0.0)
+        i = nxt
+        if bool(np.all(done)):
+            break
+    return np.asarray(i, dtype=np.float64)
+
+
 def _g_exp(x: FloatArray) -> FloatArray:
     """x - (1 - e^{-x}) = x + expm1(-x) >= 0, with a series for small x (no cancellation)."""
     small = np.abs(x) < 1e-4
@@ -309,21 +337,16 @@ class SaturatingModel(MagneticModel):
         slope_0 = self.L_q + f * (self.L_d - self.L_q)  # dpsi/di at i = 0 (an upper bound)
         lo = ps / slope_0  # psi(i) <= slope_0 i, so the root is >= psi / slope_0
         hi = ps / slope_inf
-        i = lo.copy()  # left of the root: Newton then increases monotonically to it
-        for _ in range(_NEWTON_MAX_ITER):
-            r = self.L_q * i + f * self._sat(i) - ps
-            lo = np.where(r <= 0.0, i, lo)
-            hi = np.where(r > 0.0, i, hi)
-            dpdi = self.L_q + f * (self.L_sat - self.L_q + self.K1 * self.K2 * np.exp(-self.K2 * i))
-            step = r / dpdi
-            nxt = i - step
-            bad = (nxt < lo) | (nxt > hi) | ~np.isfinite(nxt)
-            nxt = np.where(bad, 0.5 * (lo + hi), nxt)
-            done = (np.abs(nxt - i) <= _REL_TOL * np.maximum(1.0, np.abs(nxt))) | (hi - lo <= 0.0)
-            i = nxt
-            if bool(np.all(done)):
-                break
-        return np.asarray(i, dtype=np.float64)
+        # started left of the root, Newton increases monotonically to it
+        return _safeguarded_newton(
+            lambda i: self.L_q * i + f * self._sat(i) - ps,
+            lambda i: (
+                self.L_q + f * (self.L_sat - self.L_q + self.K1 * self.K2 * np.exp(-self.K2 * i))
+            ),
+            lo.copy(),
+            lo,
+            hi,
+        )
 
     def torque_shape_inverse(self, x: ArrayLike) -> FloatArray:
         """B^{-1}(x): Newton on B(i) = x kept in a bracket, bisection when it leaves it."""
@@ -335,21 +358,13 @@ class SaturatingModel(MagneticModel):
             if not bool(np.any(short)):
                 break
             hi = np.where(short, 2.0 * hi, hi)
-        lo = np.zeros_like(xx)
-        i = 0.5 * hi
-        for _ in range(_NEWTON_MAX_ITER):
-            r = self.torque_shape(i) - xx
-            lo = np.where(r <= 0.0, i, lo)
-            hi = np.where(r > 0.0, i, hi)
-            dbdi = (self.L_sat - self.L_q) * i - self.K1 * np.expm1(-self.K2 * i)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                nxt = i - r / dbdi
-            bad = (nxt < lo) | (nxt > hi) | ~np.isfinite(nxt)
-            nxt = np.where(bad, 0.5 * (lo + hi), nxt)
-            done = (np.abs(nxt - i) <= _REL_TOL * np.maximum(1.0, np.abs(nxt))) | (hi - lo <= 0.0)
-            i = nxt
-            if bool(np.all(done)):
-                break
+        i = _safeguarded_newton(
+            lambda i: self.torque_shape(i) - xx,
+            lambda i: (self.L_sat - self.L_q) * i - self.K1 * np.expm1(-self.K2 * i),
+            0.5 * hi,
+            np.zeros_like(xx),
+            hi,
+        )
         return np.asarray(np.where(xx == 0.0, 0.0, i), dtype=np.float64)
 
 

@@ -1,13 +1,13 @@
 """Both wheel drives advanced interval by interval, their switching-level state carried over.
 
-:func:`model.srm.simulate.simulate_drives` runs a whole trajectory whose speeds are known in
+:func:`model.srm.drives.simulate_drives` runs a whole trajectory whose speeds are known in
 advance. In a co-simulation with the robot's dynamics the speed comes from the plant, one
 controller period at a time, so the drives must stop at the end of a period and resume
 there with the same phase flux linkages, currents, hysteresis modes, chopping decisions,
 rotor angles and control-tick phase. :class:`DriveStepper` does that for the two motors of
 the robot (left = 0, right = 1), both with the same motor (the default profile
 ``model/data/default_motor.json`` unless given), by calling the compiled kernel with the
-carried :class:`model.srm.simulate.DriveState` of each motor.
+carried :class:`model.srm.motor.DriveState` of each motor.
 
 Each :meth:`DriveStepper.advance` covers [t, t + duration) in whole steps of h (default
 1 us; the kernel's step times are origin + n h with the integer step count n carried, so a
@@ -40,17 +40,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from model.srm.drive import KernelOutputs, SpeedLoop
-from model.srm.params import MotorParams, default_motor
-from model.srm.simulate import (
+from model.srm.motor import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_OUTPUT_PERIOD,
     DEFAULT_STEP,
     DriveState,
-    _counts,
     bucket_flags,
+    bucket_times,
     motor_tables,
     run_kernel,
+    step_counts,
 )
+from model.srm.params import MotorParams, default_motor
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -71,7 +72,7 @@ class DriveStep:
     untracked_fraction, clamped_fraction: (2, B) share of control ticks with a referenced phase
     outside twice its band / of steps with a reference at the current limit [-];
     tracking_flag: (2, B) the drive could not deliver its reference there
-    (:func:`model.srm.simulate.tracking_flags`).
+    (:func:`model.srm.motor.tracking_flags`).
     current_mean: (2, m, B) bucket-mean phase currents [A].
     peak_current, rms_current, current_end: (2, m) over the interval / at its end [A].
     copper_energy, bus_energy: (2,) int R sum i^2 dt and int sum U i dt over the interval [J].
@@ -129,7 +130,7 @@ class DriveStepper:
         t0: float = 0.0,
     ) -> None:
         self.motor = motor if motor is not None else default_motor()
-        _counts(control_period, step, output_period, control_period)  # checks the times
+        step_counts(control_period, step, output_period, control_period)  # checks the times
         if not math.isfinite(t0):
             raise ValueError("t0 must be finite")
         self.step = float(step)
@@ -194,7 +195,7 @@ class DriveStepper:
         period = self.output_period if output_period is None else float(output_period)
         if not (math.isfinite(duration) and duration > 0.0):
             raise ValueError(f"duration must be a positive finite time, got {duration}")
-        _, n_bucket, n_ctrl = _counts(duration, self.step, period, self.control_period)
+        _, n_bucket, n_ctrl = step_counts(duration, self.step, period, self.control_period)
         # whole steps (rounded, not ceiled: an interval computed as a difference of clock
         # times carries rounding errors of the clock's magnitude)
         n_steps = max(1, round(duration / self.step))
@@ -221,9 +222,7 @@ class DriveStepper:
             )
         self.steps += n_steps
         total = n_steps * self.step
-        starts = np.asarray(t_start + np.arange(nb) * n_bucket * self.step, dtype=np.float64)
-        durs = np.full(nb, n_bucket * self.step)
-        durs[-1] = total - (nb - 1) * n_bucket * self.step
+        starts, durs = bucket_times(t_start, n_steps, n_bucket, self.step)
         return DriveStep(
             t=starts,
             duration=durs,

@@ -53,7 +53,7 @@ import numpy as np
 import pytest
 
 from model.params import RobotParams
-from model.srm.simulate import TRACKING_TOLERANCE
+from model.srm.motor import TRACKING_TOLERANCE
 from planners import PlanProblem, plan
 from tests.tracking.conftest import PERTURBED, SCENARIOS, Planned, scenario_request
 from tracking import (

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from model.params import RobotParams
+from model.srm.drives import simulate_drives
+from model.srm.harness import constant_speed_run
 from model.srm.params import MotorParams
-from model.srm.simulate import constant_speed_run, simulate_drives
 
 
 @pytest.mark.parametrize(("speed", "torque"), [(100.0, 0.6), (100.0, -0.6), (150.0, 1.0)])

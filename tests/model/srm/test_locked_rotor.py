@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from model.srm.harness import locked_rotor_current
 from model.srm.params import MotorParams
-from model.srm.simulate import locked_rotor_current
 from model.srm.tables import magnetics_of
 
 

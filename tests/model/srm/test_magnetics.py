@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
+from model.srm.harness import constant_speed_run
 from model.srm.magnetics import LinearModel, SaturatingModel
 from model.srm.params import MotorParams
-from model.srm.simulate import constant_speed_run
 from model.srm.tables import magnetics_of
 
 

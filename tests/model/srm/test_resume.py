@@ -24,7 +24,7 @@ import pytest
 from model.params import RobotParams
 from model.srm import DriveState, DriveStepper, MotorParams, simulate_drives
 from model.srm.example import ExampleTrajectory
-from model.srm.simulate import MotorRun, run_motor
+from model.srm.motor import MotorRun, run_motor
 
 WINDOWS = ((0.5, 2.0), (6.0, 7.5))  # s: motoring while accelerating; sign change, braking
 T0, T1 = WINDOWS[1]

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from model.params import RobotParams
+from model.srm.drives import DriveResult, simulate_drives
 from model.srm.envelope import envelope
 from model.srm.example import ExampleTrajectory
 from model.srm.params import MotorParams
-from model.srm.simulate import DriveResult, simulate_drives
 
 #: relative torque tolerance, and the floor below which it applies to |T*| = this value
 TOL = 0.03

@@ -1,28 +1,25 @@
-"""Switching-level simulation of the two wheel drives along a trajectory.
+"""One motor and its drive over a run: the glue around the compiled kernel.
 
-Entry point for the service: :func:`simulate_drives`. Each motor is simulated by the compiled
-kernel :func:`model.srm.drive.motor_kernel` (voltage-fed, flux-linkage state, fixed step,
-hysteresis current control with torque sharing). Inputs per motor are samples on a time grid
-t (K,): the motor torque reference [N m] and the motor speed [rad/s], both interpolated
-linearly; the rotor angle is the integral of the speed, i.e. gear ratio x the integrated
-wheel angle, starting from ``initial_rotor_angle`` (default 0: phase A, k = 0, at its
-unaligned position; see :mod:`model.srm.params` for the angle convention).
-
-Torque reference of the drive: the planner's motor torque T is the electromagnetic torque
-that the robot model (eq. 6, 9) applies through the gear; the rotor inertia is already part
-of the robot's J_y = J_ky + n^2 J_ry, so it is not added again. The motor's own viscous
-friction B_m (``MotorParams.friction``, 0 by default) is not in the robot model, so the drive
-is asked for T + B_m omega_m.
+:func:`run_motor` simulates one motor from given samples of its torque reference and speed
+(or in a closed speed loop) with the kernel :func:`model.srm.drive.motor_kernel`
+(voltage-fed, flux-linkage state, fixed step h, hysteresis current control with torque
+sharing) and returns a :class:`MotorRun`. The rotor angle is the integral of the speed,
+starting from ``initial_rotor_angle`` (default 0: phase A, k = 0, at its unaligned position;
+see :mod:`model.srm.params` for the angle convention).
 
 Output decimation (for transport): the run is cut into buckets of ``output_period`` seconds
 (the last one may be shorter). Per bucket and phase the result holds the **minimum and the
 maximum** of the phase current over every simulation step in the bucket (so no current peak
 is lost however coarse the buckets), the mean, and the instantaneous value at the bucket's
-end; per bucket and motor the mean, min and max electromagnetic torque (sampled at the
-control ticks), the mean torque reference and speed, the fraction of control ticks at which a
-referenced phase current was outside twice the hysteresis band ("untracked": the bus voltage
-cannot move the current fast enough at that speed) and the fraction of steps in which a
-reference was clamped at the current limit.
+end; per bucket the mean, min and max electromagnetic torque (sampled at the control ticks),
+the mean torque reference and speed, the fraction of control ticks at which a referenced
+phase current was outside twice the hysteresis band ("untracked": the bus voltage cannot
+move the current fast enough at that speed) and the fraction of steps in which a reference
+was clamped at the current limit; :func:`tracking_flags` marks the buckets where the drive
+could not deliver its reference.
+
+Energies: bus = copper + (field_end - field_start) + mechanical + residual [J], with the
+stored field energy W_f = sum_k (psi_k i_k - W'_k) of the phases from the closed forms.
 
 Resuming: :func:`run_motor` takes an optional :class:`DriveState` (the kernel's carried
 state: per phase flux linkage, current, reference, band, switch level, hysteresis mode and
@@ -35,16 +32,12 @@ wheel drives period by period this way).
 from __future__ import annotations
 
 import math
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from model.direct import DirectResult
-from model.params import RobotParams
 from model.srm import drive
 from model.srm.params import MotorParams
 from model.srm.tables import DriveTables, drive_tables, magnetics_of
@@ -196,9 +189,12 @@ class MotorRun:
         return self.copper_energy / self.total_time
 
 
-def _counts(
+def step_counts(
     duration: float, step: float, output_period: float, control_period: float
 ) -> tuple[int, int, int]:
+    """(steps, steps per output bucket, steps per control tick) of a run of ``duration``
+    seconds, after checking the step, output and control periods [s] and the run's size
+    (MAX_STEPS, MAX_BUCKETS)."""
     if not (math.isfinite(step) and step > 0.0):
         raise ValueError(f"step must be a positive finite time, got {step}")
     if not (math.isfinite(output_period) and output_period > 0.0):
@@ -213,6 +209,18 @@ def _counts(
     if math.ceil(n_steps / n_bucket) > MAX_BUCKETS:
         raise ValueError(f"output_period {output_period} s gives more than {MAX_BUCKETS} buckets")
     return n_steps, n_bucket, n_ctrl
+
+
+def bucket_times(
+    t0: float, n_steps: int, n_bucket: int, step: float
+) -> tuple[FloatArray, FloatArray]:
+    """(start times (B,), lengths (B,)) [s] of the B = ceil(n_steps / n_bucket) output buckets
+    of a run of n_steps steps of ``step`` seconds from t0 (the last bucket may be shorter)."""
+    nb = math.ceil(n_steps / n_bucket)
+    starts = np.asarray(t0 + np.arange(nb) * n_bucket * step, dtype=np.float64)
+    durations = np.full(nb, n_bucket * step)
+    durations[-1] = n_steps * step - (nb - 1) * n_bucket * step
+    return starts, durations
 
 
 @cache
@@ -327,7 +335,7 @@ def run_motor(
     reached, to within half a step). None (default): de-energised phases at
     ``initial_rotor_angle``.
     """
-    n_steps, n_bucket, n_ctrl = _counts(duration, step, output_period, control_period)
+    n_steps, n_bucket, n_ctrl = step_counts(duration, step, output_period, control_period)
     m = motor.phases
     if state is None:
         start = DriveState.fresh(motor, initial_rotor_angle)
@@ -362,9 +370,7 @@ def run_motor(
         end,
     )
     total_time = n_steps * step
-    starts = np.asarray(t0 + np.arange(nb) * n_bucket * step, dtype=np.float64)
-    durs = np.full(nb, n_bucket * step)
-    durs[-1] = total_time - (nb - 1) * n_bucket * step
+    starts, durs = bucket_times(t0, n_steps, n_bucket, step)
     totals = out.totals[0]
     theta_end = end.rotor_angle
     psi_end = end.flux_linkage
@@ -459,286 +465,3 @@ def flag_intervals(
     if start is not None:
         out.append((start, float(t[-1] + duration[-1])))
     return tuple(out)
-
-
-@dataclass(frozen=True)
-class DriveResult:
-    """Both wheel drives along a trajectory. Axis 0 is the motor: 0 = left, 1 = right.
-
-    t: (B,) bucket start times [s]; bucket_duration: (B,) [s]; output_period, step,
-    control_period [s].
-    phase_current_min / _max / _mean / _last: (2, m, B) [A] (min/max per bucket: see module).
-    phase_voltage_mean: (2, m, B) [V] or None.
-    torque_mean / _min / _max: (2, B) produced electromagnetic torque [N m].
-    torque_reference_mean: (2, B) the drive's reference (motor torque + B_m omega_m) [N m].
-    motor_speed_mean: (2, B) [rad/s].
-    torque_ripple: (2, B) max - min of the torque in each bucket [N m].
-    torque_error_rms: (2,) sqrt(mean (T - T*)^2) over the run [N m].
-    untracked_fraction, clamped_fraction: (2, B); tracking_flag: (2, B) bool (see
-    :func:`tracking_flags`); untracked_intervals: per motor, (t_start, t_end) intervals [s].
-    peak_current, rms_current: (2, m) [A].
-    copper_energy, copper_loss (mean power [W]), bus_energy (net energy drawn from the bus,
-    negative when regenerating), mechanical_work (int T omega dt), field_energy_end,
-    energy_residual: (2,) [J].
-    rotor_angle_end: (2,) unwrapped rotor angle at the end [rad]; wheel_angle_end (2,) [rad].
-    """
-
-    t: FloatArray
-    bucket_duration: FloatArray
-    output_period: float
-    step: float
-    control_period: float
-    phase_current_min: FloatArray
-    phase_current_max: FloatArray
-    phase_current_mean: FloatArray
-    phase_current_last: FloatArray
-    phase_voltage_mean: FloatArray | None
-    torque_mean: FloatArray
-    torque_min: FloatArray
-    torque_max: FloatArray
-    torque_reference_mean: FloatArray
-    motor_speed_mean: FloatArray
-    torque_ripple: FloatArray
-    torque_error_rms: FloatArray
-    untracked_fraction: FloatArray
-    clamped_fraction: FloatArray
-    tracking_flag: NDArray[np.bool_]
-    untracked_intervals: tuple[tuple[tuple[float, float], ...], tuple[tuple[float, float], ...]]
-    peak_current: FloatArray
-    rms_current: FloatArray
-    copper_energy: FloatArray
-    copper_loss: FloatArray
-    bus_energy: FloatArray
-    mechanical_work: FloatArray
-    field_energy_end: FloatArray
-    energy_residual: FloatArray
-    rotor_angle_end: FloatArray
-    wheel_angle_end: FloatArray
-
-
-def _samples(name: str, a: ArrayLike, n: int) -> FloatArray:
-    arr = np.asarray(a, dtype=np.float64).reshape(-1)
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},) like t, got {np.shape(a)}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite")
-    return arr
-
-
-def _pair(name: str, v: float | tuple[float, float]) -> tuple[float, float]:
-    pair = (float(v), float(v)) if isinstance(v, int | float) else (float(v[0]), float(v[1]))
-    if not all(math.isfinite(x) for x in pair):
-        raise ValueError(f"{name} must be finite")
-    return pair
-
-
-def simulate_drives(
-    robot: RobotParams,
-    motor: MotorParams,
-    t: ArrayLike,
-    torque_left: ArrayLike,
-    torque_right: ArrayLike,
-    motor_speed_left: ArrayLike,
-    motor_speed_right: ArrayLike,
-    *,
-    output_period: float = DEFAULT_OUTPUT_PERIOD,
-    step: float = DEFAULT_STEP,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
-    include_voltages: bool = False,
-    initial_rotor_angle: float | tuple[float, float] = 0.0,
-    parallel: bool = False,
-) -> DriveResult:
-    """Simulate both wheel drives at the switching level along a trajectory.
-
-    Args:
-        robot: the robot (gear ratio for the wheel angles; its ``rotor_inertia`` is the rotor's).
-        motor: the motor and drive of each wheel (both wheels use the same motor).
-        t: (K,) strictly increasing sample times [s], K >= 2; the run covers [t_0, t_K-1].
-        torque_left, torque_right: (K,) motor torque references [N m] (motor side of the gear).
-        motor_speed_left, motor_speed_right: (K,) motor speeds [rad/s] = gear ratio x wheel
-            speed, wheel speeds (V -+ l omega) / r (see :func:`motor_speeds_from_states`).
-        output_period: bucket length of the decimated outputs [s] (rounded to whole steps).
-        step: fixed simulation step [s] (default 1 us).
-        control_period: period of the digital reference update (TSF + table) [s].
-        include_voltages: also return the mean phase voltage per bucket.
-        initial_rotor_angle: rotor angle at t_0 [rad], one value or (left, right); 0 puts
-            phase A at its unaligned position.
-        parallel: simulate the two motors in two threads (the kernel releases the GIL);
-            the default runs them one after the other on one core.
-
-    Returns:
-        :class:`DriveResult`.
-    """
-    ts = np.asarray(t, dtype=np.float64).reshape(-1)
-    if ts.size < 2 or not np.all(np.isfinite(ts)) or not np.all(np.diff(ts) > 0.0):
-        raise ValueError("t must be finite, strictly increasing, with at least 2 samples")
-    n = ts.size
-    tq = [_samples("torque_left", torque_left, n), _samples("torque_right", torque_right, n)]
-    ws = [
-        _samples("motor_speed_left", motor_speed_left, n),
-        _samples("motor_speed_right", motor_speed_right, n),
-    ]
-    theta0 = _pair("initial_rotor_angle", initial_rotor_angle)
-    _counts(float(ts[-1] - ts[0]), step, output_period, control_period)  # check before running
-    drive_tables(motor)  # build once, outside the threads
-
-    def one(side: int) -> MotorRun:
-        return run_motor(
-            motor,
-            float(ts[0]),
-            float(ts[-1] - ts[0]),
-            ts,
-            tq[side] + motor.friction * ws[side],
-            ws[side],
-            initial_rotor_angle=theta0[side],
-            step=step,
-            output_period=output_period,
-            control_period=control_period,
-            include_voltages=include_voltages,
-        )
-
-    if parallel:
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            left, right = pool.map(one, (0, 1))
-    else:
-        left, right = one(0), one(1)
-    return _stack(robot, motor, left, right, theta0)
-
-
-def _stack(
-    robot: RobotParams, motor: MotorParams, a: MotorRun, b: MotorRun, theta0: tuple[float, float]
-) -> DriveResult:
-    flags = [tracking_flags(motor, a), tracking_flags(motor, b)]
-    volts = (
-        np.stack([a.voltage_mean, b.voltage_mean])
-        if a.voltage_mean is not None and b.voltage_mean is not None
-        else None
-    )
-    rotor_end = np.array([a.theta_end, b.theta_end])
-    return DriveResult(
-        t=a.t,
-        bucket_duration=a.duration,
-        output_period=a.output_period,
-        step=a.step,
-        control_period=a.control_period,
-        phase_current_min=np.stack([a.current_min, b.current_min]),
-        phase_current_max=np.stack([a.current_max, b.current_max]),
-        phase_current_mean=np.stack([a.current_mean, b.current_mean]),
-        phase_current_last=np.stack([a.current_last, b.current_last]),
-        phase_voltage_mean=volts,
-        torque_mean=np.stack([a.torque_mean, b.torque_mean]),
-        torque_min=np.stack([a.torque_min, b.torque_min]),
-        torque_max=np.stack([a.torque_max, b.torque_max]),
-        torque_reference_mean=np.stack([a.torque_reference_mean, b.torque_reference_mean]),
-        motor_speed_mean=np.stack([a.speed_mean, b.speed_mean]),
-        torque_ripple=np.stack([a.torque_max - a.torque_min, b.torque_max - b.torque_min]),
-        torque_error_rms=np.array([a.torque_error_rms, b.torque_error_rms]),
-        untracked_fraction=np.stack([a.untracked_fraction, b.untracked_fraction]),
-        clamped_fraction=np.stack([a.clamped_fraction, b.clamped_fraction]),
-        tracking_flag=np.stack(flags),
-        untracked_intervals=(
-            flag_intervals(a.t, a.duration, flags[0]),
-            flag_intervals(b.t, b.duration, flags[1]),
-        ),
-        peak_current=np.stack([a.peak_current, b.peak_current]),
-        rms_current=np.stack([a.rms_current, b.rms_current]),
-        copper_energy=np.array([a.copper_energy, b.copper_energy]),
-        copper_loss=np.array([a.copper_loss, b.copper_loss]),
-        bus_energy=np.array([a.bus_energy, b.bus_energy]),
-        mechanical_work=np.array([a.mechanical_work, b.mechanical_work]),
-        field_energy_end=np.array([a.field_energy_end, b.field_energy_end]),
-        energy_residual=np.array([a.energy_residual, b.energy_residual]),
-        rotor_angle_end=rotor_end,
-        wheel_angle_end=(rotor_end - np.array(theta0)) / robot.gear_ratio,
-    )
-
-
-def simulate_drives_from_direct(
-    robot: RobotParams,
-    motor: MotorParams,
-    direct: DirectResult,
-    **options: Any,
-) -> DriveResult:
-    """:func:`simulate_drives` along a direct-problem result (:func:`model.direct.simulate`).
-
-    Uses its time grid, its motor torques (columns left, right) and the motor speeds of its
-    states; ``options`` are passed on (output_period, step, ...).
-    """
-    wl, wr = motor_speeds_from_states(robot, direct.states)
-    return simulate_drives(
-        robot,
-        motor,
-        direct.t,
-        direct.torques[:, 0],
-        direct.torques[:, 1],
-        wl,
-        wr,
-        **options,
-    )
-
-
-def motor_speeds_from_states(
-    robot: RobotParams, states: ArrayLike
-) -> tuple[FloatArray, FloatArray]:
-    """Motor speeds n (V -+ l omega) / r [rad/s] from robot states (N, 5) (x, y, psi, V, omega)."""
-    s = np.asarray(states, dtype=np.float64)
-    if s.ndim != 2 or s.shape[1] != 5:
-        raise ValueError(f"states must have shape (N, 5), got {s.shape}")
-    V, om = s[:, 3], s[:, 4]
-    n, r, l = robot.gear_ratio, robot.wheel_radius, robot.half_track
-    return n * (V - l * om) / r, n * (V + l * om) / r
-
-
-def locked_rotor_current(
-    motor: MotorParams,
-    phase_angle: float,
-    voltage: float,
-    duration: float,
-    step: float = DEFAULT_STEP,
-) -> tuple[FloatArray, FloatArray]:
-    """Locked-rotor voltage step into one phase: (t (N+1,), i (N+1,)) [s, A].
-
-    ``phase_angle`` [rad] from the unaligned position; the same flux-linkage update and flux
-    table as the drive kernel.
-    """
-    tab = drive_tables(motor)
-    n_steps = max(1, math.ceil(duration / step - 1e-9))
-    out = np.zeros(n_steps + 1)
-    theta = float(np.mod(phase_angle, tab.pitch))
-    drive.locked_rotor_kernel(
-        motor_constants(motor),
-        motor_tables(motor).flux_current,
-        theta,
-        float(voltage),
-        float(step),
-        int(n_steps),
-        out,
-    )
-    return np.asarray(np.arange(n_steps + 1) * step, dtype=np.float64), out
-
-
-def constant_speed_run(
-    motor: MotorParams,
-    speed: float,
-    torque: float,
-    duration: float,
-    *,
-    step: float = DEFAULT_STEP,
-    output_period: float | None = None,
-    control_period: float = DEFAULT_CONTROL_PERIOD,
-    initial_rotor_angle: float = 0.0,
-) -> MotorRun:
-    """One motor at constant speed [rad/s] and constant EM torque reference [N m]."""
-    ts = np.array([0.0, duration])
-    return run_motor(
-        motor,
-        0.0,
-        duration,
-        ts,
-        np.array([torque, torque]),
-        np.array([speed, speed]),
-        initial_rotor_angle=initial_rotor_angle,
-        step=step,
-        output_period=duration if output_period is None else output_period,
-        control_period=control_period,
-    )
