@@ -732,6 +732,24 @@ def close_bucket(
 
 
 @kernel_part
+def add_tick_sample(
+    sums: Record, torque: float, torque_reference: float, speed: float, untracked: bool
+) -> None:
+    """Add a control tick's torque sample [N m], torque reference [N m], speed [rad/s] and
+    untracked flag to the bucket's running sums (BUCKET_SUMS record)."""
+    sums.torque_sum += torque
+    sums.samples += 1
+    if torque < sums.torque_min:
+        sums.torque_min = torque
+    if torque > sums.torque_max:
+        sums.torque_max = torque
+    sums.torque_reference_sum += torque_reference
+    sums.speed_sum += speed
+    if untracked:
+        sums.untracked_ticks += 1
+
+
+@kernel_part
 def untracked(phase_state: np.ndarray) -> bool:
     """Whether a referenced phase current is outside [i* - 2b, i* + 2b]."""
     for k in range(phase_state.shape[0]):
@@ -870,16 +888,7 @@ def motor_kernel(
             d = t_total - tref
             err2 += d * d
             ref2 += tref * tref
-            sums.torque_sum += t_total
-            sums.samples += 1
-            if t_total < sums.torque_min:
-                sums.torque_min = t_total
-            if t_total > sums.torque_max:
-                sums.torque_max = t_total
-            sums.torque_reference_sum += tref
-            sums.speed_sum += w
-            if untracked(phase_state):
-                sums.untracked_ticks += 1
+            add_tick_sample(sums, t_total, tref, w, untracked(phase_state))
         ctrl += 1
         if ctrl == n_ctrl:
             ctrl = 0
