@@ -19,6 +19,7 @@ from app.services.robot import robot_for
 from app.workers.protocol import WorkerConfig
 from model.direct import simulate
 from model.params import RobotParams
+from model.srm.drives import motor_speeds_from_states
 
 
 @dataclass(frozen=True)
@@ -110,9 +111,7 @@ def run_simulate(
         raise ProblemError(
             ProblemCode.validation_error, 422, "the simulation diverged (non-finite state)"
         )
-    n, r, l = robot.gear_ratio, robot.wheel_radius, robot.half_track
-    wl = n * (states[:, 3] - l * states[:, 4]) / r
-    wr = n * (states[:, 3] + l * states[:, 4]) / r
+    wl, wr = motor_speeds_from_states(robot, states)
     sim_seconds = time.perf_counter() - t0
     currents: dict[str, Any] | None = None
     warnings: list[str] = []
