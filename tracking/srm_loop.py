@@ -66,7 +66,7 @@ class SrmLoopStats:
     sum_abs_error, sum_abs_command: (2,) sums over the periods of |mean torque - mean command|
     and |mean command| [N m] (their ratio is the mean relative tracking error).
     peak_current: (2,) largest phase current [A]; flagged_buckets: (2,) buckets where the
-    drive could not deliver its reference (:func:`model.srm.simulate.tracking_flags`).
+    drive could not deliver its reference (:func:`model.srm.motor.tracking_flags`).
     """
 
     periods: int = 0
