@@ -72,6 +72,7 @@ class _Grid:
     to: FloatArray
     grid: FloatArray
     Tg: FloatArray
+    h: FloatArray  #: the grid's interval lengths (G - 1,) [s]
     tol: float
 
     @classmethod
@@ -107,12 +108,7 @@ class _Grid:
         if grid.size - 1 > MAX_INTERVALS:
             raise ValueError(f"too many integration intervals ({grid.size - 1} > {MAX_INTERVALS})")
         Tg = np.column_stack([np.interp(grid, ts, T[:, j]) for j in range(NU)])
-        return cls(ts, T, x0, to, grid, Tg, tol)
-
-    @property
-    def h(self) -> FloatArray:
-        """The grid's interval lengths (G - 1,) [s]."""
-        return np.diff(self.grid)
+        return cls(ts, T, x0, to, grid, Tg, np.diff(grid), tol)
 
     def result(self, states_grid: FloatArray) -> DirectResult:
         """The :class:`DirectResult` on the output times from the states on the grid
