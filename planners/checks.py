@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -64,10 +65,29 @@ def sampled(problem: PlanProblem, sol: Solution, t: FloatArray) -> tuple[FloatAr
     return sol.evaluate_consistent(t, f)
 
 
-def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], set[int]]:
+@dataclass(frozen=True)
+class SampleGrid:
+    """A solution on its output grid, evaluated once for every check that reads it: the
+    sample times t (K,) of :func:`sample_times` and (z, zdot) (K, 7) there (:func:`sampled`)."""
+
+    t: FloatArray
+    z: FloatArray
+    zdot: FloatArray
+
+    @classmethod
+    def of(cls, problem: PlanProblem, sol: Solution) -> SampleGrid:
+        t = sample_times(sol.duration, problem.sample_period)
+        z, zdot = sampled(problem, sol, t)
+        return cls(t, z, zdot)
+
+
+def dense_check(
+    problem: PlanProblem, sol: Solution, grid: SampleGrid | None = None
+) -> tuple[dict[str, float], set[int]]:
     """Dense limit ratios and the segments where a limit is exceeded beyond tolerance.
 
-    The grid is the union of 12 points per mesh interval and the output sample times. The
+    The grid is 12 points per mesh interval and the output sample times (``grid``, when
+    the caller has evaluated them already: :class:`SampleGrid`). The
     torque is eq. (15) on the state polynomials, which involves their time derivative; an
     LGR polynomial is collocated at its interval's Radau points and its end, not at its
     start, so over the first TORQUE_EDGE of an interval its derivative carries the
@@ -75,8 +95,11 @@ def dense_check(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], 
     warehouse routes, at tau ~ 0.001) rather than the plan: the torque is not judged there
     (the references integrate over it, :func:`torque_samples`; states and the other limits
     are judged everywhere)."""
-    t = np.union1d(sol.dense_times(), sample_times(sol.duration, problem.sample_period))
-    z, zdot = sampled(problem, sol, t)
+    grid = grid or SampleGrid.of(problem, sol)
+    td = sol.dense_times()
+    zd, zdd = sampled(problem, sol, td)
+    t = np.concatenate([td, grid.t])
+    z, zdot = np.vstack([zd, grid.z]), np.vstack([zdd, grid.zdot])
     vals = limit_values(problem, z)
     torque = MOTOR_TORQUE.columns
     vals[:, torque] = reference_torques(problem, z, zdot)
@@ -218,7 +241,9 @@ def drift_contributions(problem: PlanProblem, sol: Solution) -> FloatArray:
     return d
 
 
-def inconsistent_segments(problem: PlanProblem, sol: Solution) -> set[int]:
+def inconsistent_segments(
+    problem: PlanProblem, sol: Solution, grid: SampleGrid | None = None
+) -> set[int]:
     """Segments where the output samples disagree with the plan's own kinematics.
 
     On the output grid (``problem.sample_period``), the positions are compared with the
@@ -226,12 +251,13 @@ def inconsistent_segments(problem: PlanProblem, sol: Solution) -> set[int]:
     seconds (:func:`model.kinematics.window_inconsistency`). Collocation enforces the
     kinematics only at the collocation points; between them the polynomials may drift apart
     by more than a tracking controller can hide. The segments overlapping a window whose
-    disagreement exceeds CONSISTENCY_TOLERANCE are returned.
+    disagreement exceeds CONSISTENCY_TOLERANCE are returned (``grid``: the output grid
+    already evaluated, :class:`SampleGrid`).
     """
-    t = sample_times(sol.duration, problem.sample_period)
+    grid = grid or SampleGrid.of(problem, sol)
+    t, z = grid.t, grid.z
     if t.size < 3:
         return set()
-    z, _ = sol.evaluate(t)
     starts, d = window_inconsistency(t, z[:, 0], z[:, 1], z[:, 2], z[:, 3], CONSISTENCY_WINDOW)
     over = starts[d > CONSISTENCY_TOLERANCE]
     if over.size == 0:

@@ -18,7 +18,12 @@ from model.direct import simulate_fixed_step
 from model.dynamics import FloatArray
 from model.kinematics import motor_speeds, wheel_speeds
 from model.srm import envelope_torque
-from planners.checks import limit_ratios, limit_values, sample_times, sampled, torque_samples
+from planners.checks import (
+    SampleGrid,
+    limit_ratios,
+    limit_values,
+    torque_samples,
+)
 from planners.collocation import DEGREE
 from planners.constraints import MOTOR_TORQUE
 from planners.problem import PlanProblem
@@ -88,12 +93,13 @@ class PlanSamples:
     resim_errors: FloatArray
 
 
-def sample_plan(problem: PlanProblem, sol: Solution) -> PlanSamples:
-    """Sample ``sol`` every ``sample_period``, compute its torque references (eq. 15,
-    :func:`planners.checks.torque_samples`) and re-simulate them open loop from the first
-    sample's state (:func:`model.direct.simulate_fixed_step`) to the waypoint times."""
-    t = sample_times(sol.duration, problem.sample_period)
-    z, zdot = sampled(problem, sol, t)
+def sample_plan(problem: PlanProblem, sol: Solution, grid: SampleGrid | None = None) -> PlanSamples:
+    """Sample ``sol`` every ``sample_period`` (``grid``: already evaluated there), compute its
+    torque references (eq. 15, :func:`planners.checks.torque_samples`) and re-simulate them
+    open loop from the first sample's state (:func:`model.direct.simulate_fixed_step`) to the
+    waypoint times."""
+    grid = grid or SampleGrid.of(problem, sol)
+    t, z, zdot = grid.t, grid.z, grid.zdot
     T = torque_samples(problem, sol, t)
     traj = trajectory_of(problem, t, z, zdot)
     sim = simulate_fixed_step(problem.robot, z[0, :5], t, T, t_out=sol.waypoint_times)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -82,24 +83,43 @@ class Solution:
         inner = (self.t_start[:, None] + self.h[:, None] * c[None, :]).ravel()
         return np.concatenate([[0.0], inner])
 
+    @cached_property
+    def _power_coefficients(self) -> FloatArray:
+        """The state polynomial of every interval in powers of tau, C (4, N, 7): on interval
+        j, z = ((C[0, j] tau + C[1, j]) tau + C[2, j]) tau + C[3, j]."""
+        points = DEGREE * np.arange(self.h.size)[:, None] + np.arange(DEGREE + 1)[None, :]
+        # C[p, j, c] = sum_r basis[r, p] (Z[3 j + r, c] - Z[3 j, c]) (basis: highest power
+        # first), then C[3, j] = Z[3 j] (l_r(0) = delta_r0); taken relative to the interval's
+        # start, the coefficients do not cancel the positions' magnitude
+        start = self.Z[points[:, 0]]
+        C: FloatArray = np.einsum("rp,jrc->pjc", lagrange_basis(), self.Z[points] - start[:, None])
+        C[DEGREE] = start
+        return np.ascontiguousarray(C)
+
     def evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(z, zdot) at times ``t`` (shape (K,)), each shape (K, 7)."""
+        """(z, zdot) at times ``t`` (shape (K,)), each shape (K, 7).
+
+        Horner's rule on :attr:`_power_coefficients` gathered with ``np.take`` (several
+        times faster than fancy indexing): z as above, zdot = ((3 C0 tau + 2 C1) tau + C2) / h_j."""
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         # a time on a mesh point belongs to the interval it ends (tau = 1 is collocated)
         j = np.clip(np.searchsorted(self.t_start, t, side="left") - 1, 0, self.h.size - 1)
-        tau = np.clip((t - self.t_start[j]) / self.h[j], 0.0, 1.0)
-        basis = lagrange_basis()  # (4 polynomials, 4 coefficients, highest power first)
-        powers = np.column_stack([tau**3, tau**2, tau, np.ones_like(tau)])
-        dpowers = np.column_stack([3 * tau**2, 2 * tau, np.ones_like(tau), np.zeros_like(tau)])
-        Lm = powers @ basis.T  # (K, 4): l_r(tau)
-        Dm = dpowers @ basis.T  # (K, 4): l_r'(tau)
-        z = np.zeros((t.size, self.Z.shape[1]))
-        zdot = np.zeros_like(z)
-        for r in range(DEGREE + 1):
-            Zr = self.Z[DEGREE * j + r]
-            z += Lm[:, r, None] * Zr
-            zdot += Dm[:, r, None] * Zr
-        zdot /= self.h[j][:, None]
+        h = np.take(self.h, j)
+        tau = np.clip((t - np.take(self.t_start, j)) / h, 0.0, 1.0)[:, None]
+        c0, c1, c2, c3 = (np.take(c, j, axis=0) for c in self._power_coefficients)
+        zdot = 3.0 * c0
+        zdot *= tau
+        zdot += 2.0 * c1
+        zdot *= tau
+        zdot += c2
+        zdot /= h[:, None]
+        z = c0
+        z *= tau
+        z += c1
+        z *= tau
+        z += c2
+        z *= tau
+        z += c3
         return z, zdot
 
     def evaluate_consistent(

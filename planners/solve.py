@@ -40,6 +40,7 @@ import numpy as np
 from model.dynamics import FloatArray
 from planners.checks import (
     DENSE_TOLERANCE,
+    SampleGrid,
     dense_check,
     drift_contributions,
     drift_tolerance,
@@ -279,9 +280,10 @@ def _drifting_segments(problem: PlanProblem, sol: Solution, samples: PlanSamples
 
 def _checks(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], set[int], PlanSamples]:
     """Dense limit ratios, the segments failing a required check, and the samples."""
-    dense, bad = dense_check(problem, sol)
-    bad |= inconsistent_segments(problem, sol)
-    samples = sample_plan(problem, sol)
+    grid = SampleGrid.of(problem, sol)
+    dense, bad = dense_check(problem, sol, grid)
+    bad |= inconsistent_segments(problem, sol, grid)
+    samples = sample_plan(problem, sol, grid)
     bad |= _drifting_segments(problem, sol, samples)
     return dense, bad, samples
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from model.dynamics import FloatArray
 from planners.bounds import guess_energy, initial_decision, nlp_bounds, nlp_parameters
-from planners.checks import dense_check, inconsistent_segments
+from planners.checks import SampleGrid, dense_check, inconsistent_segments
 from planners.constraints import NZ
 from planners.guess import PathGuess
 from planners.mesh import active_families, fit_to_bucket, interval_need, mesh_gains
@@ -203,8 +203,9 @@ def solve_span(
     sol = Solution.from_w(layout, run.w) if run.status.ok else None
     out = SpanOutcome(span, run, sol)
     if sol is not None and check:
-        out.dense, out.bad = dense_check(sub, sol)
-        out.bad |= inconsistent_segments(sub, sol)
+        grid = SampleGrid.of(sub, sol)
+        out.dense, out.bad = dense_check(sub, sol, grid)
+        out.bad |= inconsistent_segments(sub, sol, grid)
         if run.lam_g is not None:
             out.gains = mesh_gains(layout, run.lam_g, run.w, q)
     return out
