@@ -11,6 +11,7 @@ chained with ``mapaccum`` so the whole profile is one native call.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache, lru_cache
 
@@ -259,6 +260,15 @@ def _rk4_interval(substeps: int) -> ca.Function:
     return ca.Function("rk4_interval", [x, q], [xk], ["x0", "p"], ["xf"])
 
 
+def _bind(setter: Callable[..., None], i: int, a: FloatArray) -> None:
+    """Bind the C-contiguous float64 array ``a`` as argument or result ``i`` of a CasADi
+    function buffer (``FunctionBuffer.set_arg`` / ``set_res``; CasADi checks that it holds
+    the input's or output's nonzeros, the size is the buffer's own)."""
+    if a.dtype != np.float64 or not a.flags.c_contiguous:
+        raise ValueError("a function buffer needs a C-contiguous float64 array")
+    setter(i, memoryview(a))  # type: ignore[arg-type]
+
+
 def simulate_fixed_step(
     params: RobotParams,
     initial_state: ArrayLike,
@@ -289,10 +299,19 @@ def simulate_fixed_step(
         fill = np.repeat(pcols[:, -1:], pad, axis=1)
         fill[2 * NU] = 0.0
         pcols = np.hstack([pcols, fill])
-    xs = [g.x0[:, None]]
-    x = g.x0
+    # evaluated through a function buffer, reading and writing these arrays in place (a
+    # CasADi call converts its arguments and results: twice the time of the integration);
+    # CasADi's column-major (5, RK4_CHUNK) blocks are C-contiguous (RK4_CHUNK, 5) rows here
+    q_rows = np.ascontiguousarray(pcols.T)
+    states = np.empty((chunks * RK4_CHUNK + 1, NX))
+    states[0] = g.x0
+    x = np.empty(NX)
+    buf, trigger = F.buffer()
+    _bind(buf.set_arg, 0, x)
     for c in range(chunks):
-        out = np.asarray(F(x, pcols[:, c * RK4_CHUNK : (c + 1) * RK4_CHUNK]), dtype=float)
-        xs.append(out)
-        x = out[:, -1]
-    return g.result(np.hstack(xs)[:, : n + 1].T)
+        rows = slice(c * RK4_CHUNK, (c + 1) * RK4_CHUNK)
+        x[:] = states[c * RK4_CHUNK]
+        _bind(buf.set_arg, 1, q_rows[rows])
+        _bind(buf.set_res, 0, states[1 + c * RK4_CHUNK : 1 + (c + 1) * RK4_CHUNK])
+        trigger()
+    return g.result(states[: n + 1])
