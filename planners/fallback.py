@@ -81,14 +81,14 @@ def _s_curve(
 
     v = v_max
     if ramp_distance(v) > distance:
-        lo, hi = 0.0, v_max
-        for _ in range(80):
-            v = 0.5 * (lo + hi)
-            if ramp_distance(v) > distance:
-                hi = v
-            else:
-                lo = v
-        v = lo
+        # the peak rate v that ramp_distance(v) = distance: with the acceleration capped
+        # (v j >= a^2) the distance is v^2 / a + v a / j, a quadratic in v; without,
+        # 2 v^(3/2) / sqrt(j)
+        a_j = a_max / j_max
+        v = 0.5 * a_max * (math.sqrt(a_j * a_j + 4.0 * distance / a_max) - a_j)
+        if v * j_max < a_max * a_max:
+            v = (0.5 * distance * math.sqrt(j_max)) ** (2.0 / 3.0)
+        v = min(v, v_max)
     tj, ta, a = phases(v)
     cruise = max(0.0, (distance - ramp_distance(v)) / v) if v > 0 else 0.0
     jm = a / tj if tj > 0 else 0.0
