@@ -106,7 +106,9 @@ def dense_check(
     # the interval evaluate() uses for each time (a mesh point belongs to the one it ends)
     je = np.clip(np.searchsorted(sol.t_start, t, side="left") - 1, 0, sol.h.size - 1)
     tau = (t - sol.t_start[je]) / sol.h[je]
-    vals[(tau < TORQUE_EDGE) & (t > 0.0), torque] = 0.0
+    # the first dense point of an interval sits at tau = TORQUE_EDGE itself: judged whichever
+    # way its tau rounds
+    vals[(tau < TORQUE_EDGE * (1.0 - 1e-9)) & (t > 0.0), torque] = 0.0
     ratios = limit_ratios(problem, vals)
     bad: set[int] = set()
     seg = segment_at(sol, t)
