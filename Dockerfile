@@ -18,8 +18,11 @@ ARG PIP_CERT
 ENV DEBIAN_FRONTEND=noninteractive \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1
+# gcc and the C library headers compile the planner's interval functions (below); the
+# runtime stage has no compiler and loads them
 RUN apt-get update \
     && apt-get install -y --no-install-recommends python3 python3-venv ca-certificates \
+       gcc libc6-dev \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /srv
 COPY requirements.lock ./
@@ -30,7 +33,8 @@ COPY planners ./planners
 COPY tracking ./tracking
 COPY app ./app
 COPY examples ./examples
-RUN /opt/venv/bin/python -m compileall -q model planners tracking app
+RUN /opt/venv/bin/python -m compileall -q model planners tracking app \
+    && /opt/venv/bin/python -m planners.native_build /srv/native
 
 # ---- runtime: Debian's python3, the venv, the code, a non-root user -----------------------
 FROM ${BASE_IMAGE} AS runtime
@@ -46,6 +50,8 @@ ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     NUMBA_CACHE_DIR=/tmp/numba-cache \
+    PLANNER_NATIVE_DIR=/srv/native \
+    PLANNER_NATIVE=load \
     SRM_PROFILES_DIR=/srv/examples/profiles \
     HOST=0.0.0.0 \
     PORT=8000

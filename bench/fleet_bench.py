@@ -59,7 +59,8 @@ import numpy as np
 from bench.http_bench import Server
 from bench.toppra_baseline import toppra_plan
 from examples.warehouse_routes import warehouse_route
-from planners import PlanProblem, PlanStatus, plan, warm_up
+from planners import PlanProblem, PlanStatus, native, plan, warm_up
+from planners.transcription import COMMON_FAMILIES, interval_functions
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "examples" / "scenarios"
@@ -341,6 +342,15 @@ def main(argv: list[str] | None = None) -> int:
         f"{time.perf_counter() - t0:.1f} s (planners.warm_up; --no-warm-up skips it)"
         if not args.no_warm_up
         else "no warm-up: the first routes build their NLPs"
+    )
+    compiled = interval_functions(COMMON_FAMILIES[0]).rows.is_a("External")
+    print(
+        "interval functions: "
+        + (
+            f"compiled (planners.native, {native.library_dir()})"
+            if compiled
+            else f"interpreted (PLANNER_NATIVE={native.mode()}, compiler {native.compiler()})"
+        )
     )
     rows, verdicts = section_a(sizes, args.routes, args.seed)
     scale = statistics.median(r.toppra_seconds for r in rows) / REFERENCE_TOPPRA

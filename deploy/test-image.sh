@@ -8,7 +8,8 @@
 #     (reused on later runs; SRM_IMAGE_REBUILD_BASE=1 makes a new one).
 #  3. Builds the Dockerfile with BASE_IMAGE=that base, chroot isolation and the vfs storage
 #     driver, in Docker format (so that HEALTHCHECK is kept).
-#  4. Checks the image's configuration (non-root user, exec-form CMD, HEALTHCHECK), starts
+#  4. Checks the image's configuration (non-root user, exec-form CMD, HEALTHCHECK) and that it
+#     loads compiled interval functions without a compiler of its own, starts
 #     the CMD with `buildah run --isolation chroot` (podman run cannot set rlimits here) on a
 #     free loopback port, and checks GET /healthz, GET /readyz and one POST /plan.
 #  5. Stops the service (by its own process group) and removes the working container.
@@ -122,6 +123,16 @@ PY
 
 PORT="$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 CONTAINER="$(buildah "${STORAGE[@]}" from --pull=never "$IMAGE")"
+# the planner's interval functions are compiled in the build stage and loaded here (the
+# runtime stage has no compiler: planners.native)
+buildah "${STORAGE[@]}" run --isolation chroot "$CONTAINER" -- python3 -c '
+from planners.native import compiler
+from planners.transcription import FAMILIES, interval_functions
+assert compiler() is None, "a C compiler in the runtime image"
+fns = interval_functions((*FAMILIES, "duration")).functions()
+assert all(f.is_a("External") for f in fns), [f.class_name() for f in fns]
+print("[image-test] interval functions: compiled libraries loaded, no compiler in the image")
+' || exit 1
 mapfile -t CMD <"$WORK/cmd"
 log "starting '${CMD[*]}' in $CONTAINER on 127.0.0.1:$PORT"
 setsid buildah "${STORAGE[@]}" run --isolation chroot \
@@ -166,4 +177,4 @@ with urllib.request.urlopen(f"{url}/v1/profiles", timeout=30) as r:
 assert names == ["default", "compact-amr", "heavy-cart"], names
 print(f"[image-test] GET /v1/profiles: {', '.join(names)}", file=sys.stderr)
 PY
-log "PASS: the image builds, runs as a non-root user and serves /healthz, /readyz, /plan and /v1/profiles"
+log "PASS: the image builds, loads its compiled interval functions, runs as a non-root user and serves /healthz, /readyz, /plan and /v1/profiles"

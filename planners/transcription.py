@@ -72,8 +72,9 @@ from __future__ import annotations
 import time
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache, cached_property
+from pathlib import Path
 from threading import Lock
 from typing import Any
 
@@ -89,6 +90,7 @@ from planners.collocation import (
     radau_points,
 )
 from planners.constraints import NZ, PATH_FAMILIES, TORQUE_RATE, limit_function
+from planners.native import library_path, native, source
 
 NU = 2  #: torques per point (T_L, T_R)
 NS = NZ - NU  #: vehicle states per point (x, y, psi, V, omega)
@@ -482,10 +484,36 @@ class IntervalFunctions:
     jac_sparsity: ca.Sparsity
     hess_sparsity: ca.Sparsity
 
+    def functions(self) -> list[ca.Function]:
+        """The five functions, in the order of the fields."""
+        return [self.rows, self.objective, self.gradient, self.jacobian, self.hessian]
+
+
+#: file name prefix of the compiled interval functions (:mod:`planners.native`)
+NATIVE_NAME = "interval"
+
 
 @cache
 def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
-    """The rows and objective of one interval (module docstring) and their derivatives."""
+    """The rows and objective of one interval (module docstring) and their derivatives,
+    compiled to C where possible (:func:`planners.native.native`: the same operations)."""
+    sx = interval_sx_functions(families)
+    rows, objective, gradient, jacobian, hessian = native(NATIVE_NAME, sx.functions())
+    return replace(
+        sx, rows=rows, objective=objective, gradient=gradient, jacobian=jacobian, hessian=hessian
+    )
+
+
+def interval_library(families: tuple[str, ...]) -> Path:
+    """The compiled library of ``families``' interval functions, compiled now if it is not
+    there yet (for :func:`planners.native.build_all`)."""
+    fns = interval_sx_functions(families).functions()
+    native(NATIVE_NAME, fns)
+    return library_path(NATIVE_NAME, source(NATIVE_NAME, fns))
+
+
+def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
+    """:func:`interval_functions` as CasADi SX functions (interpreted)."""
     sh = shape_of(families)
     v = ca.SX.sym("v", sh.local)
     ql = ca.SX.sym("ql", NQL)
@@ -572,10 +600,12 @@ def _ccs(
     return sp, where
 
 
-def _expressions(layout: Layout) -> dict[str, Any]:
+def _expressions(layout: Layout, interpreted: bool = False) -> dict[str, Any]:
     """The MX graph of the NLP of ``layout``'s structure: w, q, f, g and the derivative
-    functions IPOPT needs (grad_f, jac_g, hess_lag)."""
-    fn = interval_functions(layout.families)
+    functions IPOPT needs (grad_f, jac_g, hess_lag); ``interpreted``: from the SX interval
+    functions even where compiled ones exist (a graph CasADi can differentiate)."""
+    fams = layout.families
+    fn = interval_sx_functions(fams) if interpreted else interval_functions(fams)
     N, n_r, n_w = layout.n_intervals, layout.n_rows_interval, layout.n_w
     w = ca.MX.sym("w", n_w)
     q = ca.MX.sym("q", layout.n_q)
@@ -711,6 +741,10 @@ def build(layout: Layout, warm: bool = False) -> Transcription:
         "print_time": False,
         "error_on_fail": False,
         "calc_lam_p": False,
+        # the NLP is given its derivatives (grad_f, jac_g, hess_lag below); without this
+        # CasADi would also differentiate f and g itself, which compiled interval functions
+        # (planners.native) cannot be
+        "no_nlp_grad": True,
         "grad_f": ex["grad_f"],
         "jac_g": ex["jac_g"],
         "hess_lag": ex["hess_lag"],

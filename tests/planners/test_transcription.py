@@ -145,21 +145,23 @@ def test_rows_and_bounds_line_up() -> None:
 
 @pytest.mark.parametrize("timed", [False, True])
 def test_assembled_derivatives_equal_casadi_derivatives(timed: bool) -> None:
-    """The Jacobian and Hessian scattered from the intervals' blocks against CasADi's AD of
-    the assembled g and f (an independent derivation through the mapped graph)."""
+    """The Jacobian and Hessian scattered from the intervals' blocks (the solver's: compiled
+    where planners.native compiles them) against CasADi's AD of the assembled g and f of the
+    interpreted interval functions (an independent derivation through the mapped graph)."""
     problem = PROBLEM.resolved()
     layout = Layout(INTERVALS, (*FAMILIES, "duration") if timed else FAMILIES)
     ex = _expressions(layout)
-    w_sym, q_sym = ex["w"], ex["q"]
+    sx = _expressions(layout, interpreted=True)
+    w_sym, q_sym = sx["w"], sx["q"]
     lam_f = ca.MX.sym("lf")
     lam_g = ca.MX.sym("lg", layout.n_g)
-    lag = lam_f * ex["f"] + ca.dot(lam_g, ex["g"])
+    lag = lam_f * sx["f"] + ca.dot(lam_g, sx["g"])
     ref = ca.Function(
         "ref",
         [w_sym, q_sym, lam_f, lam_g],
         [
-            ca.gradient(ex["f"], w_sym),
-            ca.jacobian(ex["g"], w_sym),
+            ca.gradient(sx["f"], w_sym),
+            ca.jacobian(sx["g"], w_sym),
             ca.triu(ca.hessian(lag, w_sym)[0]),
         ],
     )

@@ -1,0 +1,112 @@
+"""The interval functions of the transcription as compiled C, loaded once and cached on disk.
+
+IPOPT spends a fifth of a solve in the NLP's function evaluations (rows, objective, gradient,
+Jacobian and Lagrangian Hessian of every interval, :func:`planners.transcription.
+interval_functions`), which CasADi's SX virtual machine interprets instruction by
+instruction. The same functions, written out as C by CasADi's code generator and compiled,
+compute the same operations in the same order (no floating-point liberties: ``-O2``
+without ``-ffast-math``), a solve about 15 % faster (``bench/README.md``).
+
+One shared library per family set holds its five functions. It is named after the SHA-256
+of its C source and the compiler flags, so a library is never used for other functions,
+whatever CasADi version or transcription wrote it. Where a library comes from:
+
+1. the directory :func:`library_dir` (``PLANNER_NATIVE_DIR``; by default
+   ``$XDG_CACHE_HOME/srm-planner/native`` or ``~/.cache/srm-planner/native``), filled by
+   an earlier process or at image build time (``python -m planners.native_build DIR``);
+2. else, if a C compiler is found (``CC``, else ``cc``) and ``PLANNER_NATIVE`` is not
+   ``load``: compiled there (written to a temporary name and renamed into place, so
+   workers compiling at once never load a partial file);
+3. else, or when anything above fails: the SX functions themselves (interpreted; the same
+   numbers, a little slower). ``PLANNER_NATIVE=off`` always takes this path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import casadi as ca
+
+log = logging.getLogger(__name__)
+
+#: compiler flags: optimised, position independent, IEEE arithmetic kept exactly
+CFLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
+#: seconds a compilation may take before the interpreted functions are used instead
+COMPILE_TIMEOUT = 120.0
+
+
+def mode() -> str:
+    """``PLANNER_NATIVE``: ``auto`` (load, else compile, else interpret; the default),
+    ``load`` (load a library if there is one, never compile) or ``off`` (interpret)."""
+    value = os.environ.get("PLANNER_NATIVE", "auto").strip().lower()
+    return value if value in ("auto", "load", "off") else "auto"
+
+
+def library_dir() -> Path:
+    """Where the compiled libraries are kept (module docstring)."""
+    explicit = os.environ.get("PLANNER_NATIVE_DIR")
+    if explicit:
+        return Path(explicit)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "srm-planner" / "native"
+
+
+def compiler() -> str | None:
+    """Path of the C compiler (``CC``, else ``cc``), or None."""
+    return shutil.which(os.environ.get("CC", "cc"))
+
+
+def source(name: str, functions: Sequence[ca.Function]) -> str:
+    """The C source of ``functions`` in one translation unit (CasADi's code generator)."""
+    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    for fn in functions:
+        cg.add(fn)
+    return str(cg.dump())
+
+
+def library_path(name: str, code: str, directory: Path | None = None) -> Path:
+    """The file the library of ``code`` has (or would have) in ``directory``."""
+    digest = hashlib.sha256("\0".join([code, *CFLAGS]).encode()).hexdigest()[:24]
+    return (directory or library_dir()) / f"{name}-{digest}.so"
+
+
+def _compile(code: str, target: Path, cc: str) -> None:
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
+        c_file = Path(tmp) / "functions.c"
+        c_file.write_text(code, encoding="utf-8")
+        so_tmp = Path(tmp) / target.name
+        subprocess.run(
+            [cc, *CFLAGS, "-o", str(so_tmp), str(c_file), "-lm"],
+            check=True,
+            capture_output=True,
+            timeout=COMPILE_TIMEOUT,
+        )
+        os.replace(so_tmp, target)
+
+
+def native(name: str, functions: Sequence[ca.Function]) -> list[ca.Function]:
+    """``functions`` (SX functions of distinct names) as compiled C where possible, else
+    themselves (module docstring). Never raises for a missing or failing compiler."""
+    how = mode()
+    if how == "off":
+        return list(functions)
+    try:
+        code = source(name, functions)
+        target = library_path(name, code)
+        if not target.exists():
+            cc = compiler()
+            if how == "load" or cc is None:
+                return list(functions)
+            _compile(code, target, cc)
+        return [ca.external(fn.name(), str(target)) for fn in functions]
+    except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
+        log.warning("interval functions %s interpreted (no compiled library): %s", name, exc)
+        return list(functions)

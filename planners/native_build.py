@@ -1,0 +1,51 @@
+"""Compile every interval library the transcription can use into one directory.
+
+    python -m planners.native_build DIR
+
+What an image build runs (with a C compiler in its build stage only), so that its service
+loads compiled interval functions (:mod:`planners.native`) and never compiles: each subset
+of the path families, with and without the fixed-duration clock.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from planners.native import compiler
+from planners.transcription import FAMILIES, interval_library
+
+
+def build_all(directory: Path) -> list[Path]:
+    """Compile the interval functions of every family set into ``directory`` (the module
+    docstring); the libraries' paths."""
+    os.environ["PLANNER_NATIVE_DIR"] = str(directory)
+    os.environ["PLANNER_NATIVE"] = "auto"
+    if compiler() is None:
+        raise SystemExit("no C compiler found (set CC)")
+    out = []
+    for k in range(len(FAMILIES) + 1):
+        for subset in itertools.combinations(FAMILIES, k):
+            for timed in ((), ("duration",)):
+                path = interval_library((*subset, *timed))
+                if not path.exists():
+                    raise SystemExit(f"{path} was not built")
+                out.append(path)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if len(args) != 1:
+        print("usage: python -m planners.native_build DIR", file=sys.stderr)
+        return 2
+    paths = build_all(Path(args[0]))
+    print(f"{len(set(paths))} interval libraries in {args[0]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

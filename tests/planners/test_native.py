@@ -1,0 +1,119 @@
+"""Compiled interval functions (planners.native): the same numbers as the interpreted ones,
+and every way of not having a library ends in the interpreted functions, never an error."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from planners import native
+from planners.native_build import build_all
+from planners.transcription import FAMILIES, NATIVE_NAME, interval_sx_functions
+
+needs_cc = pytest.mark.skipif(native.compiler() is None, reason="no C compiler")
+
+
+def _random_inputs(fn: ca.Function, rng: np.random.Generator) -> list[np.ndarray]:
+    return [rng.uniform(0.1, 2.0, fn.nnz_in(i)) for i in range(fn.n_in())]
+
+
+@needs_cc
+def test_compiled_interval_functions_equal_the_interpreted_ones_bit_for_bit(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Rows, objective, gradient, Jacobian and Hessian of the interval with every path family
+    and the clock: the C the code generator writes does the SX operations in their order,
+    compiled without floating-point liberties, so the outputs are identical, not close."""
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))
+    monkeypatch.setenv("PLANNER_NATIVE", "auto")
+    sx = interval_sx_functions((*FAMILIES, "duration")).functions()
+    compiled = native.native(NATIVE_NAME, sx)
+    assert all(c.is_a("External") for c in compiled)
+    rng = np.random.default_rng(7)
+    for ref, fast in zip(sx, compiled, strict=True):
+        for _ in range(5):
+            args = _random_inputs(ref, rng)
+            for a, b in zip(ref(*args) if ref.n_out() > 1 else [ref(*args)],
+                            fast(*args) if fast.n_out() > 1 else [fast(*args)],
+                            strict=True):  # fmt: skip
+                assert np.array_equal(np.asarray(a), np.asarray(b)), ref.name()
+
+
+@needs_cc
+def test_a_library_is_named_after_its_source_and_reused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))
+    a = interval_sx_functions(()).functions()
+    b = interval_sx_functions(("corridor",)).functions()
+    pa = native.library_path(NATIVE_NAME, native.source(NATIVE_NAME, a))
+    pb = native.library_path(NATIVE_NAME, native.source(NATIVE_NAME, b))
+    assert pa != pb and pa.parent == tmp_path
+    native.native(NATIVE_NAME, a)
+    assert pa.exists() and not pb.exists()
+    stamp = pa.stat().st_mtime_ns
+    monkeypatch.setattr(native, "compiler", lambda: None)  # loaded, not compiled again
+    assert all(f.is_a("External") for f in native.native(NATIVE_NAME, a))
+    assert pa.stat().st_mtime_ns == stamp
+
+
+def test_without_a_compiler_or_a_library_the_functions_are_interpreted(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path / "empty"))
+    monkeypatch.setattr(native, "compiler", lambda: None)
+    sx = interval_sx_functions(()).functions()
+    assert native.native(NATIVE_NAME, sx) == sx
+    assert not (tmp_path / "empty").exists()
+
+
+def test_load_mode_never_compiles_and_off_mode_never_loads(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))
+    sx = interval_sx_functions(()).functions()
+    monkeypatch.setenv("PLANNER_NATIVE", "load")
+    assert native.native(NATIVE_NAME, sx) == sx
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.setenv("PLANNER_NATIVE", "off")
+    assert native.native(NATIVE_NAME, sx) == sx
+
+
+def test_a_failing_compiler_or_a_broken_library_falls_back(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))
+    monkeypatch.setenv("PLANNER_NATIVE", "auto")
+    sx = interval_sx_functions(()).functions()
+    monkeypatch.setattr(native, "compiler", lambda: "/bin/false")
+    assert native.native(NATIVE_NAME, sx) == sx
+    target = native.library_path(NATIVE_NAME, native.source(NATIVE_NAME, sx))
+    assert not target.exists()  # nothing half-written left where a library is looked for
+    target.write_bytes(b"not a shared library")
+    assert native.native(NATIVE_NAME, sx) == sx
+
+
+def test_an_unwritable_directory_falls_back(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(blocker / "native"))
+    monkeypatch.setattr(native, "compiler", lambda: "/usr/bin/cc")
+    sx = interval_sx_functions(()).functions()
+    assert native.native(NATIVE_NAME, sx) == sx
+
+
+@needs_cc
+def test_build_all_compiles_every_family_set(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """What the image build runs: 2^4 subsets of the path families x (free, fixed duration)."""
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))  # restored after build_all's
+    monkeypatch.setenv("PLANNER_NATIVE", "auto")
+    paths = build_all(tmp_path / "lib")
+    assert len(set(paths)) == 2 ** len(FAMILIES) * 2
+    assert all(p.exists() and p.parent == tmp_path / "lib" for p in paths)
