@@ -59,7 +59,8 @@ import numpy as np
 from bench.http_bench import Server
 from bench.toppra_baseline import toppra_plan
 from examples.warehouse_routes import warehouse_route
-from planners import PlanProblem, PlanStatus, native, plan, warm_up
+from model import native
+from planners import PlanProblem, PlanStatus, plan, warm_up
 from planners.transcription import COMMON_FAMILIES, interval_functions
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -347,7 +348,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         "interval functions: "
         + (
-            f"compiled (planners.native, {native.library_dir()})"
+            f"compiled (model.native, {native.library_dir()})"
             if compiled
             else f"interpreted (PLANNER_NATIVE={native.mode()}, compiler {native.compiler()})"
         )

@@ -124,14 +124,16 @@ PY
 PORT="$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 CONTAINER="$(buildah "${STORAGE[@]}" from --pull=never "$IMAGE")"
 # the planner's interval functions are compiled in the build stage and loaded here (the
-# runtime stage has no compiler: planners.native)
+# runtime stage has no compiler: model.native)
 buildah "${STORAGE[@]}" run --isolation chroot "$CONTAINER" -- python3 -c '
-from planners.native import compiler
+from model.native import compiler
 from planners.transcription import FAMILIES, interval_functions
 assert compiler() is None, "a C compiler in the runtime image"
 fns = interval_functions((*FAMILIES, "duration")).functions()
 assert all(f.is_a("External") for f in fns), [f.class_name() for f in fns]
-print("[image-test] interval functions: compiled libraries loaded, no compiler in the image")
+from model.direct import COMPILED_SUBSTEPS, compiled_chains
+assert compiled_chains() == COMPILED_SUBSTEPS, "the RK4 chains are not compiled"
+print("[image-test] interval functions and RK4 chains: compiled libraries loaded, no compiler in the image")
 ' || exit 1
 mapfile -t CMD <"$WORK/cmd"
 log "starting '${CMD[*]}' in $CONTAINER on 127.0.0.1:$PORT"

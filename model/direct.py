@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from model.dynamics import NP, NU, NX, FloatArray, functions
+from model.native import native
 from model.params import RobotParams
 from model.vectorised import ColumnFunction
 
@@ -219,6 +220,25 @@ def _rk4_chain(substeps: int, p: tuple[float, ...]) -> ca.Function:
     return _rk4_bound(substeps, p).mapaccum("chain", RK4_CHUNK, ["x0"], ["xf"])
 
 
+#: most RK4 steps per interval of a compiled chain (the C of more takes seconds to compile;
+#: 1 serves the re-simulation of every plan sampled at up to RK4_MAX_STEP)
+COMPILED_SUBSTEPS = 4
+
+
+@cache
+def _rk4_chain_compiled(substeps: int) -> ca.Function | None:
+    """:func:`_rk4_interval` chained over RK4_CHUNK intervals with the robot's parameters an
+    input of every interval: (x0 [5], (T0, T1, h, p) [5 + NP, RK4_CHUNK]) -> the states
+    after each interval, compiled (:mod:`model.native`: one library for every robot); None
+    where no compiled library can be had or ``substeps`` > COMPILED_SUBSTEPS (then
+    :func:`_rk4_chain` is interpreted)."""
+    if substeps > COMPILED_SUBSTEPS:
+        return None
+    chain = _rk4_interval(substeps).mapaccum(f"rk4_chain_{substeps}", RK4_CHUNK, ["x0"], ["xf"])
+    fn = native("rk4", [chain])[0]
+    return fn if fn.is_a("External") else None
+
+
 @lru_cache(maxsize=32)
 def _rk4_columns(substeps: int, p: tuple[float, ...]) -> ColumnFunction:
     return ColumnFunction(_rk4_bound(substeps, p))
@@ -269,6 +289,12 @@ def _bind(setter: Callable[..., None], i: int, a: FloatArray) -> None:
     setter(i, memoryview(a))  # type: ignore[arg-type]
 
 
+def compiled_chains() -> int:
+    """Load (or compile) the RK4 chains of up to COMPILED_SUBSTEPS steps per interval: a
+    worker's warm-up, and the image build; the number available compiled."""
+    return sum(_rk4_chain_compiled(k) is not None for k in range(1, COMPILED_SUBSTEPS + 1))
+
+
 def simulate_fixed_step(
     params: RobotParams,
     initial_state: ArrayLike,
@@ -292,7 +318,6 @@ def simulate_fixed_step(
     pcols = np.vstack([g.Tg[:-1].T, g.Tg[1:].T, h[None, :]])
     # chained in chunks of one cached length (a mapaccum of n steps costs a build per n);
     # the last chunk is padded with intervals of zero length, which leave the state alone
-    F = _rk4_chain(substeps, _key(params))
     chunks = -(-n // RK4_CHUNK)
     pad = chunks * RK4_CHUNK - n
     if pad:
@@ -303,15 +328,21 @@ def simulate_fixed_step(
     # CasADi call converts its arguments and results: twice the time of the integration);
     # CasADi's column-major (5, RK4_CHUNK) blocks are C-contiguous (RK4_CHUNK, 5) rows here
     q_rows = np.ascontiguousarray(pcols.T)
+    compiled = _rk4_chain_compiled(substeps)
+    # the compiled chain takes the robot's parameters in every column, the interpreted one
+    # has them folded in
+    q_chunk = np.empty((RK4_CHUNK, 2 * NU + 1 + (NP if compiled is not None else 0)))
+    if compiled is not None:
+        q_chunk[:, 2 * NU + 1 :] = params.vector()
     states = np.empty((chunks * RK4_CHUNK + 1, NX))
     states[0] = g.x0
     x = np.empty(NX)
-    buf, trigger = F.buffer()
+    buf, trigger = (compiled or _rk4_chain(substeps, _key(params))).buffer()
     _bind(buf.set_arg, 0, x)
+    _bind(buf.set_arg, 1, q_chunk)
     for c in range(chunks):
-        rows = slice(c * RK4_CHUNK, (c + 1) * RK4_CHUNK)
         x[:] = states[c * RK4_CHUNK]
-        _bind(buf.set_arg, 1, q_rows[rows])
+        q_chunk[:, : 2 * NU + 1] = q_rows[c * RK4_CHUNK : (c + 1) * RK4_CHUNK]
         _bind(buf.set_res, 0, states[1 + c * RK4_CHUNK : 1 + (c + 1) * RK4_CHUNK])
         trigger()
     return g.result(states[: n + 1])

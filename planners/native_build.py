@@ -1,9 +1,10 @@
-"""Compile every interval library the transcription can use into one directory.
+"""Compile every interval library the transcription can use, and the RK4 chains of the
+re-simulation, into one directory.
 
     python -m planners.native_build DIR
 
 What an image build runs (with a C compiler in its build stage only), so that its service
-loads compiled interval functions (:mod:`planners.native`) and never compiles: each subset
+loads compiled functions (:mod:`model.native`) and never compiles: each subset
 of the path families, with and without the fixed-duration clock.
 """
 
@@ -15,17 +16,20 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from planners.native import compiler
+from model.direct import COMPILED_SUBSTEPS, compiled_chains
+from model.native import compiler
 from planners.transcription import FAMILIES, interval_library
 
 
 def build_all(directory: Path) -> list[Path]:
-    """Compile the interval functions of every family set into ``directory`` (the module
-    docstring); the libraries' paths."""
+    """Compile the RK4 chains and the interval functions of every family set into
+    ``directory`` (the module docstring); the interval libraries' paths."""
     os.environ["PLANNER_NATIVE_DIR"] = str(directory)
     os.environ["PLANNER_NATIVE"] = "auto"
     if compiler() is None:
         raise SystemExit("no C compiler found (set CC)")
+    if compiled_chains() != COMPILED_SUBSTEPS:
+        raise SystemExit("the RK4 chains were not built")
     out = []
     for k in range(len(FAMILIES) + 1):
         for subset in itertools.combinations(FAMILIES, k):
@@ -43,7 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("usage: python -m planners.native_build DIR", file=sys.stderr)
         return 2
     paths = build_all(Path(args[0]))
-    print(f"{len(set(paths))} interval libraries in {args[0]}")
+    print(f"{len(set(paths))} interval libraries and {COMPILED_SUBSTEPS} RK4 chains in {args[0]}")
     return 0
 
 

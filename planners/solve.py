@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from model.direct import compiled_chains
 from model.dynamics import FloatArray
 from planners.checks import (
     DENSE_TOLERANCE,
@@ -665,6 +666,7 @@ def warm_up(cache: TranscriptionCache | None = None) -> int:
     totals up to ``PREBUILT_INTERVALS``, :func:`planners.transcription.prebuild`), so that
     later requests only solve: what a service worker does before it takes requests (about
     80 NLPs, 2-3 s). Returns the number built."""
+    compiled_chains()  # the re-simulation's compiled RK4 (model.native), loaded or compiled
     return prebuild(cache or DEFAULT_CACHE, total_buckets(PREBUILT_INTERVALS))
 
 

@@ -82,6 +82,7 @@ import casadi as ca
 import numpy as np
 
 from model.dynamics import NP, functions
+from model.native import library_path, native, source
 from planners.collocation import (
     DEGREE,
     derivative_matrix,
@@ -90,7 +91,6 @@ from planners.collocation import (
     radau_points,
 )
 from planners.constraints import NZ, PATH_FAMILIES, TORQUE_RATE, limit_function
-from planners.native import library_path, native, source
 
 NU = 2  #: torques per point (T_L, T_R)
 NS = NZ - NU  #: vehicle states per point (x, y, psi, V, omega)
@@ -489,14 +489,14 @@ class IntervalFunctions:
         return [self.rows, self.objective, self.gradient, self.jacobian, self.hessian]
 
 
-#: file name prefix of the compiled interval functions (:mod:`planners.native`)
+#: file name prefix of the compiled interval functions (:mod:`model.native`)
 NATIVE_NAME = "interval"
 
 
 @cache
 def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
     """The rows and objective of one interval (module docstring) and their derivatives,
-    compiled to C where possible (:func:`planners.native.native`: the same operations)."""
+    compiled to C where possible (:func:`model.native.native`: the same operations)."""
     sx = interval_sx_functions(families)
     rows, objective, gradient, jacobian, hessian = native(NATIVE_NAME, sx.functions())
     return replace(
@@ -506,7 +506,7 @@ def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
 
 def interval_library(families: tuple[str, ...]) -> Path:
     """The compiled library of ``families``' interval functions, compiled now if it is not
-    there yet (for :func:`planners.native.build_all`)."""
+    there yet (for :func:`model.native_build.build_all`)."""
     fns = interval_sx_functions(families).functions()
     native(NATIVE_NAME, fns)
     return library_path(NATIVE_NAME, source(NATIVE_NAME, fns))
@@ -743,7 +743,7 @@ def build(layout: Layout, warm: bool = False) -> Transcription:
         "calc_lam_p": False,
         # the NLP is given its derivatives (grad_f, jac_g, hess_lag below); without this
         # CasADi would also differentiate f and g itself, which compiled interval functions
-        # (planners.native) cannot be
+        # (model.native) cannot be
         "no_nlp_grad": True,
         "grad_f": ex["grad_f"],
         "jac_g": ex["jac_g"],

@@ -1,4 +1,4 @@
-"""Compiled interval functions (planners.native): the same numbers as the interpreted ones,
+"""Compiled interval functions (model.native): the same numbers as the interpreted ones,
 and every way of not having a library ends in the interpreted functions, never an error."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from planners import native
+from model import native
 from planners.native_build import build_all
 from planners.transcription import FAMILIES, NATIVE_NAME, interval_sx_functions
 
@@ -117,3 +117,35 @@ def test_build_all_compiles_every_family_set(
     paths = build_all(tmp_path / "lib")
     assert len(set(paths)) == 2 ** len(FAMILIES) * 2
     assert all(p.exists() and p.parent == tmp_path / "lib" for p in paths)
+
+
+@needs_cc
+def test_the_compiled_re_simulation_equals_the_interpreted_one_bit_for_bit(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """simulate_fixed_step over a 3000-sample plan (six chunks, the last one padded) with
+    the compiled RK4 chain (the robot's parameters an input) and with the interpreted one
+    (the parameters folded in): identical states; and with 5 substeps (more than
+    COMPILED_SUBSTEPS) it is interpreted."""
+    from model import direct
+    from model.params import default_robot
+
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))
+    monkeypatch.setenv("PLANNER_NATIVE", "auto")
+    direct._rk4_chain_compiled.cache_clear()
+    robot = default_robot()
+    rng = np.random.default_rng(11)
+    t = np.arange(3000) * 0.005
+    torques = np.column_stack([np.sin(t / 3.0), np.cos(t / 5.0)]) * 0.5 + rng.normal(
+        0, 0.01, (3000, 2)
+    )
+    x0 = np.array([0.0, 0.0, 0.3, 0.2, 0.1])
+    assert direct._rk4_chain_compiled(1) is not None
+    fast = direct.simulate_fixed_step(robot, x0, t, torques, t_out=t[::100])
+    with monkeypatch.context() as m:
+        m.setattr(direct, "_rk4_chain_compiled", lambda substeps: None)
+        slow = direct.simulate_fixed_step(robot, x0, t, torques, t_out=t[::100])
+    assert np.array_equal(fast.states, slow.states)
+    assert float(np.abs(fast.states[-1, :2]).max()) > 1.0  # it went somewhere
+    assert direct._rk4_chain_compiled(direct.COMPILED_SUBSTEPS + 1) is None
+    direct._rk4_chain_compiled.cache_clear()

@@ -146,7 +146,7 @@ def test_rows_and_bounds_line_up() -> None:
 @pytest.mark.parametrize("timed", [False, True])
 def test_assembled_derivatives_equal_casadi_derivatives(timed: bool) -> None:
     """The Jacobian and Hessian scattered from the intervals' blocks (the solver's: compiled
-    where planners.native compiles them) against CasADi's AD of the assembled g and f of the
+    where model.native compiles them) against CasADi's AD of the assembled g and f of the
     interpreted interval functions (an independent derivation through the mapped graph)."""
     problem = PROBLEM.resolved()
     layout = Layout(INTERVALS, (*FAMILIES, "duration") if timed else FAMILIES)

@@ -1,15 +1,17 @@
-"""The interval functions of the transcription as compiled C, loaded once and cached on disk.
+"""CasADi SX functions as compiled C, loaded from shared libraries cached on disk.
 
-IPOPT spends a fifth of a solve in the NLP's function evaluations (rows, objective, gradient,
-Jacobian and Lagrangian Hessian of every interval, :func:`planners.transcription.
-interval_functions`), which CasADi's SX virtual machine interprets instruction by
-instruction. The same functions, written out as C by CasADi's code generator and compiled,
-compute the same operations in the same order (no floating-point liberties: ``-O2``
-without ``-ffast-math``), a solve about 15 % faster (``bench/README.md``).
+CasADi's SX virtual machine interprets a function instruction by instruction. The same
+functions written out as C by CasADi's code generator and compiled compute the same
+operations in the same order (no floating-point liberties: ``-O2`` without
+``-ffast-math``), so they return the same numbers, bit for bit, several times faster. Two
+users: the planner's NLP interval functions (rows, objective, gradient, Jacobian and
+Lagrangian Hessian, :func:`planners.transcription.interval_functions`: a fifth of a solve)
+and the fixed-step RK4 chain of the plans' open-loop re-simulation
+(:func:`model.direct.simulate_fixed_step`).
 
-One shared library per family set holds its five functions. It is named after the SHA-256
-of its C source and the compiler flags, so a library is never used for other functions,
-whatever CasADi version or transcription wrote it. Where a library comes from:
+A library is named after the SHA-256 of its C source and the compiler flags, so it is
+never used for other functions, whatever CasADi version or code wrote it. Where it comes
+from:
 
 1. the directory :func:`library_dir` (``PLANNER_NATIVE_DIR``; by default
    ``$XDG_CACHE_HOME/srm-planner/native`` or ``~/.cache/srm-planner/native``), filled by
@@ -18,7 +20,7 @@ whatever CasADi version or transcription wrote it. Where a library comes from:
    ``load``: compiled there (written to a temporary name and renamed into place, so
    workers compiling at once never load a partial file);
 3. else, or when anything above fails: the SX functions themselves (interpreted; the same
-   numbers, a little slower). ``PLANNER_NATIVE=off`` always takes this path.
+   numbers, slower). ``PLANNER_NATIVE=off`` always takes this path.
 """
 
 from __future__ import annotations
