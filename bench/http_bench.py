@@ -124,9 +124,9 @@ def overhead(body: dict[str, Any], n: int) -> bool:
     over = [r["latency"] - r["worker"] for r in rows]
     over_solver = [r["latency"] - r["solver"] for r in rows]
     print(f"A. overhead, square-4m with default currents, {n} sequential requests, 1 worker")
-    for r in rows:
-        r["outside app"] = r["latency"] - r["app"]
-        r["in app, not worker"] = r["app"] - r["worker"] - r["queue"] - r["ipc"]
+    for row in rows:
+        row["outside app"] = row["latency"] - row["app"]
+        row["in app, not worker"] = row["app"] - row["worker"] - row["queue"] - row["ipc"]
     keys = ("latency", "app", "worker", "plan", "solver", "currents", "encode", "queue", "ipc")
     for key in (*keys, "in app, not worker", "outside app"):
         vals = [r[key] for r in rows]

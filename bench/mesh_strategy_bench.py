@@ -46,10 +46,12 @@ def _mesh_bounds(lo: float, hi: float) -> Iterator[None]:
     """Build transcriptions with h_j in [lo, hi] x phi_j tau_k instead of the defaults."""
     saved = transcription.H_MIN_FRACTION, transcription.H_MAX_FRACTION
     transcription.H_MIN_FRACTION, transcription.H_MAX_FRACTION = lo, hi
+    transcription.interval_functions.cache_clear()  # the bounds are constants of its rows
     try:
         yield
     finally:
         transcription.H_MIN_FRACTION, transcription.H_MAX_FRACTION = saved
+        transcription.interval_functions.cache_clear()
 
 
 def run(name: str) -> None:
@@ -59,9 +61,9 @@ def run(name: str) -> None:
     layout = Layout(tuple(res.mesh), active_families(problem))
     guess = initial_guess(problem)
     psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
-    b = nlp_bounds(problem, layout, psi_wp, use_duration=True)
+    b = nlp_bounds(problem, layout, psi_wp, use_duration=False)
     w0 = np.clip(initial_decision(layout, guess), b.lbw, b.ubw)
-    q = nlp_parameters(problem, 1.0, 0.0, np.diff(guess.waypoint_times), layout.n_intervals)
+    q = nlp_parameters(problem, layout, 1.0, 0.0, np.diff(guess.waypoint_times))
     print(f"\n{name}: final mesh {sum(res.mesh)} intervals, {layout.n_w} variables")
     head = ("h bounds", "status", "it", "solve ms", "ms/it", "dur s", "vs default")
     widths = (14, 26, 4, 9, 6, 9, 10)
@@ -77,7 +79,7 @@ def run(name: str) -> None:
             best = min(best, time.perf_counter() - t0)
         st = tr.solver.stats()
         it = int(st["iter_count"])
-        dur = float(np.sum(np.asarray(out["x"]).ravel()[layout.tau_slice()]))
+        dur = float(np.sum(layout.tau(np.asarray(out["x"]).ravel())))
         base = dur if base is None else base
         print(
             f"  [{lo:5.3f}, {hi:5.3f}] {st['return_status']:>26s} {it:4d} {best * 1e3:9.1f} "
