@@ -94,21 +94,35 @@ def _compile(code: str, target: Path, cc: str) -> None:
         os.replace(so_tmp, target)
 
 
-def native(name: str, functions: Sequence[ca.Function]) -> list[ca.Function]:
-    """``functions`` (SX functions of distinct names) as compiled C where possible, else
-    themselves (module docstring). Never raises for a missing or failing compiler."""
+def library(name: str, functions: Sequence[ca.Function]) -> Path | None:
+    """The compiled library of ``functions``, compiled now where it is missing and
+    ``PLANNER_NATIVE`` allows (module docstring); None where there is none to be had. Never
+    raises for a missing or failing compiler."""
     how = mode()
     if how == "off":
-        return list(functions)
+        return None
     try:
         code = source(name, functions)
         target = library_path(name, code)
         if not target.exists():
             cc = compiler()
             if how == "load" or cc is None:
-                return list(functions)
+                return None
             _compile(code, target, cc)
-        return [ca.external(fn.name(), str(target)) for fn in functions]
     except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
-        log.warning("interval functions %s interpreted (no compiled library): %s", name, exc)
+        log.warning("functions %s interpreted (no compiled library): %s", name, exc)
+        return None
+    return target
+
+
+def native(name: str, functions: Sequence[ca.Function]) -> list[ca.Function]:
+    """``functions`` (SX functions of distinct names) loaded from their compiled
+    :func:`library` where there is one, else themselves."""
+    target = library(name, functions)
+    if target is None:
+        return list(functions)
+    try:
+        return [ca.external(fn.name(), str(target)) for fn in functions]
+    except RuntimeError as exc:
+        log.warning("functions %s interpreted (%s does not load): %s", name, target, exc)
         return list(functions)

@@ -35,8 +35,8 @@ def build_all(directory: Path) -> list[Path]:
         for subset in itertools.combinations(FAMILIES, k):
             for timed in ((), ("duration",)):
                 path = interval_library((*subset, *timed))
-                if not path.exists():
-                    raise SystemExit(f"{path} was not built")
+                if path is None:
+                    raise SystemExit(f"the interval library of {subset + timed} was not built")
                 out.append(path)
     return out
 

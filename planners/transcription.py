@@ -82,7 +82,7 @@ import casadi as ca
 import numpy as np
 
 from model.dynamics import NP, functions
-from model.native import library_path, native, source
+from model.native import library, native
 from planners.collocation import (
     DEGREE,
     derivative_matrix,
@@ -504,12 +504,10 @@ def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
     )
 
 
-def interval_library(families: tuple[str, ...]) -> Path:
+def interval_library(families: tuple[str, ...]) -> Path | None:
     """The compiled library of ``families``' interval functions, compiled now if it is not
-    there yet (for :func:`model.native_build.build_all`)."""
-    fns = interval_sx_functions(families).functions()
-    native(NATIVE_NAME, fns)
-    return library_path(NATIVE_NAME, source(NATIVE_NAME, fns))
+    there yet (for :func:`planners.native_build.build_all`); None where there is none."""
+    return library(NATIVE_NAME, interval_sx_functions(families).functions())
 
 
 def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
