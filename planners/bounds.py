@@ -16,7 +16,15 @@ from planners.collocation import DEGREE, radau_points
 from planners.constraints import MOTOR_TORQUE, PATH_FAMILIES, POINT_FAMILIES, TORQUE_RATE
 from planners.guess import PathGuess
 from planners.problem import START_TOLERANCE, PlanProblem
-from planners.transcription import MESH_WEIGHT, MESH_WEIGHT_MIN, NS, PATH_POINTS, Layout
+from planners.transcription import (
+    H_MAX_FRACTION,
+    H_MIN_FRACTION,
+    MESH_WEIGHT,
+    MESH_WEIGHT_MIN,
+    NS,
+    PATH_POINTS,
+    Layout,
+)
 
 #: the NLP imposes the point limits tightened by this fraction, so that the polynomials
 #: between collocation points (and the torques of eq. 15 on them) stay within DENSE_TOLERANCE
@@ -151,10 +159,10 @@ def nlp_bounds(
         path = layout.rows("path")
         lbg[path] = np.tile(lo, (1, PATH_POINTS))
         ubg[path] = np.tile(hi, (1, PATH_POINTS))
-    # mesh rows: h - H_MIN phi d >= 0, h - H_MAX phi d <= 0
+    # mesh rows: H_MIN <= h / (phi d) <= H_MAX
     mesh = layout.rows("mesh")
-    lbg[mesh], ubg[mesh] = (0.0, -np.inf), (np.inf, 0.0)
-    # torque-rate rows per interval: (dT_L, dT_R) - R h <= 0, (dT_L, dT_R) + R h >= 0
+    lbg[mesh], ubg[mesh] = H_MIN_FRACTION, H_MAX_FRACTION
+    # torque-rate rows per interval: -1 <= (dT_L, dT_R) / (R h) <= 1
     rate_rows = layout.rows("rate")
     lbg[rate_rows] = TORQUE_RATE.ROW_LOWER
     ubg[rate_rows] = TORQUE_RATE.ROW_UPPER

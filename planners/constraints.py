@@ -294,21 +294,24 @@ class TorqueRate(Family):
     T_max / 0.05 s).
 
     The torques are linear on each mesh interval, so u_j = (T_j+1 - T_j) / h_j is constant
-    there and the rows per interval (scaled by u_scale)
+    there, and one ranged row per torque and interval
 
-        (T_j+1 - T_j) / u_scale - (R / u_scale) h_j <= 0,
-        (T_j+1 - T_j) / u_scale + (R / u_scale) h_j >= 0
+        -1 <= (T_j+1 - T_j) / (R h_j) <= 1        (dimensionless: the rate over its limit)
 
-    hold it at every instant. R enters the NLP as a parameter. A rate that ramps the whole
-    torque range in under FREE_RAMP_TIME counts as none at the route's ends (the torques
-    are not held at zero there)."""
+    holds it at every instant. A ranged row costs the KKT system of IPOPT one row and one
+    slack, where the two linear rows (T_j+1 - T_j) -+ R h_j <= / >= 0 it replaces cost two
+    of each: with the ranged mesh row (:mod:`planners.transcription`) 6 of 49 KKT
+    dimensions per interval fewer, 9 % less time per IPOPT iteration (bench/README.md).
+    h_j > 0 is kept by its bound and the mesh row. R enters the NLP as a parameter. A rate
+    that ramps the whole torque range in under FREE_RAMP_TIME counts as none at the route's
+    ends (the torques are not held at zero there)."""
 
     name = limit = "motor_torque_rate"
     #: s: a rate limit this fast counts as "no rate limit" at the ends
     FREE_RAMP_TIME = 1e-3
-    #: bounds of the four rows (left, right upper; left, right lower)
-    ROW_LOWER = (-math.inf, -math.inf, 0.0, 0.0)
-    ROW_UPPER = (0.0, 0.0, math.inf, math.inf)
+    #: bounds of the two rows (left, right)
+    ROW_LOWER = (-1.0, -1.0)
+    ROW_UPPER = (1.0, 1.0)
 
     def value(self, limits: Any) -> float:
         """R [N m/s] in force (the default when not given)."""
@@ -319,12 +322,10 @@ class TorqueRate(Family):
         """Whether the rate limit is too fast to matter at the ends (FREE_RAMP_TIME)."""
         return bool(limits.motor_torque / self.value(limits) < self.FREE_RAMP_TIME)
 
-    def interval_rows(
-        self, T_prev: ca.SX, T_next: ca.SX, h: ca.SX, rate: ca.SX, u_scale: ca.SX
-    ) -> ca.SX:
-        """The four rows of one interval (class docstring)."""
-        dT = (T_next - T_prev) / u_scale
-        return ca.vertcat(dT - rate / u_scale * h, dT + rate / u_scale * h)
+    def interval_rows(self, T_prev: ca.SX, T_next: ca.SX, h: ca.SX, rate: ca.SX) -> ca.SX:
+        """The two rows of one interval (class docstring), (2,)."""
+        out: ca.SX = (T_next - T_prev) / (rate * h)
+        return out
 
     def magnitude(self, t: FloatArray, z: FloatArray, values: FloatArray) -> FloatArray:
         """max_i |dT_i/dt| per sample (K,), by finite differences of the torques of z on

@@ -111,12 +111,12 @@ def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
 def mesh_gains(layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray) -> FloatArray:
     """Per segment, the objective gain predicted from halving its shortest allowed intervals.
 
-    The moving mesh keeps h_j >= H_MIN phi_j tau_k. Where such a row is active, its
-    multiplier lambda_j is the sensitivity of the objective to the row's bound, so
-    halving the smallest allowed interval (what doubling the segment's intervals does) is
-    predicted, to first order, to gain
+    The moving mesh keeps h_j / (phi_j tau_k) >= H_MIN (the mesh row). Where that bound is
+    active, the row's multiplier lambda_j is the sensitivity of the objective to it, so
+    halving the smallest allowed interval (what doubling the segment's intervals does: the
+    bound relaxed by H_MIN / 2) is predicted, to first order, to gain
 
-        G_k = sum_{j in k} (|lambda_j| + pi_j) H_MIN phi_j tau_k / 2,
+        G_k = sum_{j in k} (|lambda_j| + pi_j phi_j tau_k) H_MIN / 2,
 
     where pi_j = max(0, -dP/dh_j), dP/dh_j = 2 w_mesh (h_j - phi_j tau_k) / (N (phi_j
     tau_ref,k)^2), is the pull of the convex mesh term (:mod:`planners.transcription`) on an
@@ -130,7 +130,7 @@ def mesh_gains(layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray) 
     vector, ``q`` the parameter vector of the solve (the estimate is that of IPOPT's
     objective, whose time or energy weight is 1). Shape (S,).
     """
-    lam = np.asarray(lam_g, dtype=float)[layout.rows("mesh")[:, 0]]
+    lam = np.asarray(lam_g, dtype=float)[layout.rows("mesh")[:, 0]]  # < 0: the lower bound
     tau = layout.tau(w)
     seg = layout.segment_of_interval()
     phi = layout.nominal_fractions()
@@ -138,7 +138,7 @@ def mesh_gains(layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray) 
     w_mesh, tau_ref = layout.mesh_parameters(q)
     scale = phi * tau_ref[seg]
     pull = 2.0 * w_mesh / layout.n_intervals * (h - phi * tau[seg]) / scale**2
-    gain = (np.maximum(-lam, 0.0) + np.maximum(-pull, 0.0)) * H_MIN_FRACTION * phi * tau[seg] / 2
+    gain = (np.maximum(-lam, 0.0) + np.maximum(-pull, 0.0) * phi * tau[seg]) * H_MIN_FRACTION / 2
     return np.bincount(seg, weights=gain, minlength=layout.n_segments).astype(float)
 
 

@@ -12,10 +12,10 @@ collocation of :mod:`planners.collocation` for
 with f the corrected eq. (9) of :mod:`model.dynamics` (motor-side torques T = (T_L, T_R)).
 The torques are linear on each interval, T(t_j + tau h_j) = (1 - tau) T_j + tau T_j+1, so
 they are decision variables at the mesh points only; the torque rate
-u_j = (T_j+1 - T_j) / h_j is constant per interval and |u_j| <= R is imposed as the rows
+u_j = (T_j+1 - T_j) / h_j is constant per interval and |u_j| <= R is imposed as one ranged
+row per torque (:class:`planners.constraints.TorqueRate`)
 
-    (T_j+1 - T_j) / u_scale - (R / u_scale) h_j <= 0,
-    (T_j+1 - T_j) / u_scale + (R / u_scale) h_j >= 0,
+    -1 <= (T_j+1 - T_j) / (R h_j) <= 1,
 
 so |T| <= T_max at the mesh points and |dT/dt| <= R hold at every instant.
 
@@ -49,8 +49,12 @@ three Radau points and at its midpoint (tau = 1/2, where a product such as T ome
 linear T and a cubic omega_m is least watched by the points) the rows of the active
 families of :data:`planners.constraints.PATH_FAMILIES` (the limits imposed as rows of g
 whose limit is given and, with a corridor, the two corridor offsets of its segment), in
-the registry's order; the mesh-ratio rows h_j - H_MIN phi_j d_j >= 0 and
-h_j - H_MAX phi_j d_j <= 0; the four torque-rate rows; the three bookkeeping rows (= 0).
+the registry's order; the mesh-ratio row H_MIN <= h_j / (phi_j d_j) <= H_MAX; the two
+torque-rate rows; the bookkeeping rows (= 0). Each limit that bounds a quantity from both
+sides is one ranged row, not two one-sided ones: IPOPT's KKT system carries a row and a
+slack for each inequality row, so the two ranged kinds are 6 of its 49 dimensions per
+interval fewer than the four linear rate rows and two linear mesh rows before them (9 % less
+time per iteration on new warehouse routes, bench/README.md).
 The start point is not an interval's Radau point; its state is fixed by bounds.
 
 Objective:  w_time sum h_j + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
@@ -158,8 +162,8 @@ FAMILIES: tuple[str, ...] = tuple(PATH_FAMILIES)
 #: points of an interval where the path rows are imposed: its three Radau points, its middle
 PATH_POINTS = 4
 N_DEFECTS = NS * DEGREE
-N_MESH_ROWS = 2
-N_RATE_ROWS = 2 * NU
+N_MESH_ROWS = 1
+N_RATE_ROWS = NU
 
 
 def rows_per_point(families: tuple[str, ...]) -> int:
@@ -547,8 +551,8 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
     for z in (*Z[1:], zm):
         lv = limits(z, p)
         path += [fam.path_rows(z, lv, w0, w1) for fam in active]
-    mesh = ca.vertcat(h - H_MIN_FRACTION * phi * d_j, h - H_MAX_FRACTION * phi * d_j)
-    rate_rows = TORQUE_RATE.interval_rows(T_prev, T_next, h, rate, u_scale)
+    mesh = h / (phi * d_j)  # in [H_MIN, H_MAX] (module docstring)
+    rate_rows = TORQUE_RATE.interval_rows(T_prev, T_next, h, rate)
     links = [c_j - a * c_prev - h, d_j - b * d_next - (1 - b) * c_j]
     if sh.timed:
         links.append(v[o + _B_E] - v[NS + NU + 1] - h)  # e_j = e_j-1 + h_j

@@ -105,22 +105,20 @@ def test_rows_and_bounds_line_up() -> None:
     w, _ = _random_point(layout)
     g = _g(layout, w, q)
     assert g.size == layout.n_g
-    # rate rows: [dT_L - R h, dT_R - R h, dT_L + R h, dT_R + R h] / u_scale per interval
+    # rate rows: (dT_L, dT_R) / (R h) per interval, within [-1, 1]
     TM = w[layout.torque_index]
     h = w[layout.h_index]
     R = problem.limits.torque_rate
-    u_scale = problem.limits.motor_torque / 0.05
     dT = np.diff(TM, axis=0)
-    want = np.column_stack([dT - R * h[:, None], dT + R * h[:, None]]) / u_scale
     rate = layout.rows("rate")
-    np.testing.assert_allclose(g[rate], want, rtol=1e-12, atol=1e-14)
-    assert np.all(b.ubg[rate][:, :2] == 0.0) and np.all(b.lbg[rate][:, 2:] == 0.0)
-    # mesh rows: h_j - 0.5 phi_j tau_k >= 0, h_j - 2 phi_j tau_k <= 0
+    np.testing.assert_allclose(g[rate], dT / (R * h[:, None]), rtol=1e-12, atol=1e-14)
+    assert np.all(b.lbg[rate] == -1.0) and np.all(b.ubg[rate] == 1.0)
+    # mesh rows: h_j / (phi_j tau_k) within [0.5, 2]
     phi = layout.nominal_fractions()
     tau = layout.tau(w)[layout.segment_of_interval()]
-    mesh = g[layout.rows("mesh")]
-    np.testing.assert_allclose(mesh[:, 0], h - 0.5 * phi * tau, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(mesh[:, 1], h - 2.0 * phi * tau, rtol=1e-12, atol=1e-14)
+    mesh = layout.rows("mesh")
+    np.testing.assert_allclose(g[mesh][:, 0], h / (phi * tau), rtol=1e-12, atol=1e-14)
+    assert np.all(b.lbg[mesh] == 0.5) and np.all(b.ubg[mesh] == 2.0)
     # the bookkeeping rows vanish on a packed vector, and must
     np.testing.assert_allclose(g[layout.rows("link")], 0.0, atol=1e-13)
     assert np.all(b.lbg[layout.rows("link")] == 0.0) and np.all(b.ubg[layout.rows("link")] == 0.0)
