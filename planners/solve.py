@@ -31,6 +31,7 @@ family relaxed at a time.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -49,6 +50,7 @@ from planners.checks import (
     lane_excess,
 )
 from planners.fallback import stop_and_turn
+from planners.forked import Helper, can_fork, idle_cores
 from planners.guess import PathGuess, initial_guess
 from planners.mesh import (
     MAX_INTERVALS,
@@ -90,6 +92,11 @@ MIN_WINDOW_SEGMENTS = 3
 #: typical cost of one interval in a solve [s] (IPOPT's ~25 iterations); the optimisation
 #: is not started when the time left is under a quarter of it
 SECONDS_PER_INTERVAL = 4e-3
+#: the parallel first plan (:func:`_parallel_first_plan`) is tried only with at least this
+#: much time left per interval of the route [s] (a few times a window's typical cost)
+PARALLEL_MIN_SECONDS_PER_INTERVAL = 4 * SECONDS_PER_INTERVAL
+#: how long after the optimisation's deadline a helper's answers are still waited for [s]
+HELPER_GRACE_SECONDS = 0.5
 #: time kept for the result: a constant and a cost per output sample [s]
 RESERVE_SECONDS = 0.03
 RESERVE_SECONDS_PER_SAMPLE = 8e-6
@@ -233,6 +240,173 @@ def _first_plan(
         start = out.sol.boundary_state(kept - first)
         first = kept
     return _Assembly(Solution.concatenate(parts), status, np.concatenate(gains))
+
+
+def window_processes() -> int:
+    """Processes that solve a long route's windows: ``PLANNER_WINDOW_PROCESSES`` is ``1``
+    (this one alone), ``2`` (this one and a forked helper) or ``auto``, the default: 2 when
+    a core is idle at the time of the plan (:func:`planners.forked.idle_cores`), else 1.
+    So a service whose workers all solve keeps one process per request (the helper's
+    overlapping windows and joins would cost each request about 30 % more work), and a
+    request alone on the machine gets the second core. Anything else counts as 1."""
+    value = os.environ.get("PLANNER_WINDOW_PROCESSES", "auto").strip().lower()
+    if value == "auto":
+        return 2 if idle_cores() >= 1 else 1
+    return 2 if value == "2" else 1
+
+
+def _windows(ctx: _Context, mesh: tuple[int, ...]) -> list[tuple[int, int, int]]:
+    """The windows of the one-after-the-other first plan: (first, last, kept end) each."""
+    S = len(mesh)
+    out: list[tuple[int, int, int]] = []
+    first = 0
+    while True:
+        last = _window_end(mesh, first)
+        if last == S:
+            out.append((first, S, S))
+            return out
+        kept = _kept_end(ctx, first, last)
+        out.append((first, last, kept))
+        first = kept
+
+
+def _front(ctx: _Context, first: int) -> int:
+    """First waypoint of a window whose kept part begins at waypoint ``first`` when it starts
+    at rest (the parallel first plan): at least ``OVERLAP_SEGMENTS`` and
+    ``OVERLAP_SECONDS`` of the guess before it, the mirror image of :func:`_kept_end`."""
+    wt = ctx.guess.waypoint_times
+    front = first - OVERLAP_SEGMENTS
+    while front > 0 and wt[first] - wt[front] < OVERLAP_SECONDS:
+        front -= 1
+    return max(front, 0)
+
+
+def _junction(sol: Solution, J: int, wide: int, fit: bool) -> Span:
+    """The span that stitches the plan at waypoint ``J``: ``wide`` segments either side,
+    from the plan's state there to its state there."""
+    S = sol.layout.n_segments
+    a, b = J - wide, J + wide
+    return Span(
+        a,
+        b,
+        sol.layout.intervals[a:b],
+        start=None if a == 0 else sol.boundary_state(a),
+        end="goal" if b == S else sol.boundary_state(b),
+        fit=fit,
+    )
+
+
+def _in_helper(
+    ctx: _Context, known: list[tuple[Span, PathGuess]], task: int | tuple[Span, PathGuess]
+) -> tuple[SpanOutcome, Counters]:
+    """A helper's task (:mod:`planners.forked`): one span solved, and what it cost. An int
+    names one of the ``known`` tasks (the helper has them: they existed when it forked)."""
+    span, guess = known[task] if isinstance(task, int) else task
+    ctx.counters = Counters()
+    out = ctx.solve(span, guess)
+    return out, ctx.counters
+
+
+def _solve_shared(
+    ctx: _Context,
+    helper: Helper,
+    tasks: list[tuple[Span, PathGuess]],
+    *,
+    route_start: bool,
+    known: bool = False,
+) -> list[SpanOutcome] | None:
+    """Solve ``tasks``, the even ones here, the odd ones in ``helper`` at the same time; the
+    outcomes in order, or None if the helper failed. With ``route_start`` the first task
+    starts the route and is solved by :func:`_solve_first` (its second guess for a moving
+    start); with ``known`` the helper has ``tasks`` already and is sent their indices."""
+    theirs = list(range(1, len(tasks), 2))
+    for i in theirs:
+        helper.submit(i if known else tasks[i])
+    out: dict[int, SpanOutcome] = {}
+    for i in range(0, len(tasks), 2):
+        span, guess = tasks[i]
+        out[i] = (
+            _solve_first(ctx, span, guess) if route_start and i == 0 else ctx.solve(span, guess)
+        )
+    got = helper.results(ctx.deadline + HELPER_GRACE_SECONDS)
+    if got is None:
+        return None
+    for i, (outcome, counters) in zip(theirs, got, strict=True):
+        ctx.counters.merge(counters)
+        out[i] = outcome
+    return [out[i] for i in range(len(tasks))]
+
+
+def _parallel_first_plan(ctx: _Context, mesh: tuple[int, ...], fit: bool) -> _Assembly | None:
+    """The first plan of a long route with its windows solved two at a time (this process
+    and a forked helper, :mod:`planners.forked`); None where it does not apply or fails,
+    and the caller plans one window after the other (:func:`_first_plan`).
+
+    The one-after-the-other plan starts each window in the state its predecessor reached,
+    so no two windows can be solved at once. Here each window's kept part (the same parts
+    as there) is planned from rest ``OVERLAP_SEGMENTS`` and ``OVERLAP_SECONDS`` of the
+    guess before it (:func:`_front`: the start at rest is as far from the kept part as the
+    stop at the window's end, which the other plan already trusts to be beyond the horizon
+    that decides the kept part), so the windows are independent. The kept parts are then
+    joined, and each join J (where the states of two windows differ a little) is stitched
+    by one more solve of the segments J - 1 .. J + 1 from the plan's state at J - 1 to its
+    state at J + 1 (J - 2 .. J + 2 if that fails). The joins are independent too. The plan
+    then gets the checks and repairs of every plan."""
+    S = len(mesh)
+    windows = _windows(ctx, mesh)
+    if len(windows) < 2 or any(kept - first < 3 for first, _, kept in windows[1:]):
+        return None
+    if ctx.deadline - time.perf_counter() < PARALLEL_MIN_SECONDS_PER_INTERVAL * sum(mesh):
+        return None  # a tight budget: the one-after-the-other plan knows how to cut it short
+    tasks: list[tuple[Span, PathGuess]] = []
+    for i, (first, last, _) in enumerate(windows):
+        front = 0 if i == 0 else _front(ctx, first)
+        end = "goal" if last == S else "stop"
+        span = Span(front, last, mesh[front:last], end=end, fit=fit)
+        tasks.append((span, ctx.guess.restrict(front, last)))
+    with Helper(lambda task: _in_helper(ctx, tasks, task)) as helper:
+        outs = _solve_shared(ctx, helper, tasks, route_start=True, known=True)
+        if outs is None or not all(out.ok for out in outs):
+            return None
+        parts: list[Solution] = []
+        gains: list[FloatArray] = []
+        status = PlanStatus.optimal
+        for (first, _, kept), (span, _), out in zip(windows, tasks, outs, strict=True):
+            assert out.sol is not None
+            parts.append(out.sol.segments(first - span.first, kept - span.first))
+            gains.append(out.gains[first - span.first : kept - span.first])
+            status = _worse(status, out.run.status)
+        joined = Solution.concatenate(parts)
+        stitch = [_junction(joined, first, 1, fit) for first, _, _ in windows[1:]]
+        guesses = [guess_from_solution(joined.segments(sp.first, sp.last)) for sp in stitch]
+        solved = _solve_shared(
+            ctx, helper, list(zip(stitch, guesses, strict=True)), route_start=False
+        )
+    if solved is None:
+        return None
+    gain = np.concatenate(gains)
+    pieces: list[Solution] = []
+    at = 0
+    for sp, out in zip(stitch, solved, strict=True):
+        if not out.ok:
+            # two segments either side (within the kept parts: each has at least three)
+            J = sp.first + 1
+            if at > J - 2:
+                return None
+            sp = _junction(joined, J, 2, fit)
+            out = ctx.solve(sp, guess_from_solution(joined.segments(sp.first, sp.last)))
+            if not out.ok:
+                return None
+        assert out.sol is not None
+        if sp.first > at:
+            pieces.append(joined.segments(at, sp.first))
+        pieces.append(out.sol)
+        gain[sp.first : sp.last] = out.gains
+        status = _worse(status, out.run.status)
+        at = sp.last
+    if at < S:
+        pieces.append(joined.segments(at, S))
+    return _Assembly(Solution.concatenate(pieces), status, gain)
 
 
 def _solve_first(ctx: _Context, span: Span, guess: PathGuess) -> SpanOutcome:
@@ -513,6 +687,7 @@ def plan(
     warm_start: PlanResult | None = None,
     cache: TranscriptionCache | None = None,
     diagnose: bool = True,
+    processes: int | None = None,
 ) -> PlanResult:
     """Solve ``problem``; never raises for "no solution" (see :class:`PlanResult`).
 
@@ -522,8 +697,12 @@ def plan(
         warm_start: a previous result whose trajectory seeds the initial guess.
         cache: solver cache (the process-wide default when None).
         diagnose: on failure, spend extra solves to find the constraint to relax.
+        processes: how many processes solve a long route's windows (1: this one; 2: this
+            one and a forked helper, :func:`_parallel_first_plan`); default
+            :func:`window_processes`.
     """
     cache = cache or DEFAULT_CACHE
+    processes = window_processes() if processes is None else processes
     deadline = time.perf_counter() + time_limit
     problem = problem.resolved()
     guess = (_guess_from_result(warm_start) if warm_start is not None else None) or initial_guess(
@@ -552,6 +731,8 @@ def plan(
             first = _Assembly(whole.sol, whole.run.status, whole.gains)
         else:
             whole = None
+    if first is None and processes > 1 and can_fork():
+        first = _parallel_first_plan(ctx, mesh, fit=hint is None)
     if first is None:
         first = _first_plan(ctx, mesh, fit=hint is None)
     if isinstance(first, _Cut):
@@ -677,4 +858,5 @@ __all__ = [
     "solve_on_mesh",
     "subproblem",
     "warm_up",
+    "window_processes",
 ]

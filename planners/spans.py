@@ -74,6 +74,14 @@ class Counters:
         self.build_seconds += build_seconds
         self.cached &= cached
 
+    def merge(self, other: Counters) -> None:
+        """Add what ``other`` counted (the solves of a helper process)."""
+        self.solves += other.solves
+        self.iterations += other.iterations
+        self.solve_seconds += other.solve_seconds
+        self.build_seconds += other.build_seconds
+        self.cached &= other.cached
+
 
 @dataclass
 class Span:

@@ -36,10 +36,11 @@ def _long() -> tuple[PlanProblem, PlanResult, TranscriptionCache]:
 
 def _long_wall_seconds() -> float:
     """Wall time [s] of the long route's full plan on a fresh cache, as this machine runs it
-    now (a time limit that must cut it short is a share of this, not a fixed number)."""
+    now (a time limit that must cut it short is a share of this, not a fixed number), one
+    window after the other: a tight budget never plans windows two at a time."""
     problem = PlanProblem.from_request(warehouse_route(*LONG))
     t0 = time.perf_counter()
-    plan(problem, cache=TranscriptionCache())
+    plan(problem, cache=TranscriptionCache(), processes=1)
     return time.perf_counter() - t0
 
 

@@ -1,0 +1,99 @@
+"""A long route's windows solved two at a time (:func:`planners.solve._parallel_first_plan`):
+the same plan as one window after the other, and the one-after-the-other plan whenever the
+helper fails."""
+
+from __future__ import annotations
+
+import os
+from functools import cache
+from typing import Any
+
+import pytest
+
+import planners.solve as solve_module
+from examples.warehouse_routes import warehouse_route
+from planners import PlanProblem, PlanResult, plan
+from planners.forked import can_fork
+from planners.transcription import TranscriptionCache
+from tests.planners.test_fleet import _check_plan
+
+pytestmark = pytest.mark.skipif(not can_fork(), reason="needs fork and a single thread")
+
+ROUTE = (50, 4321)  # waypoints, seed: six windows
+
+
+@cache
+def _problem() -> PlanProblem:
+    return PlanProblem.from_request(warehouse_route(*ROUTE))
+
+
+@cache
+def _sequential() -> PlanResult:
+    return plan(_problem(), cache=TranscriptionCache(), processes=1)
+
+
+def _spy(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
+    """Record what the parallel first plan returned (None: it did not apply or failed)."""
+    seen: list[Any] = []
+    real = solve_module._parallel_first_plan
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        out = real(*args, **kwargs)
+        seen.append(out)
+        return out
+
+    monkeypatch.setattr(solve_module, "_parallel_first_plan", spy)
+    return seen
+
+
+def test_parallel_windows_plan_the_same_route(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every check of a plan holds, and the duration is the one-after-the-other plan's to
+    0.05 % (each join is planned again from the states either side of it)."""
+    seen = _spy(monkeypatch)
+    res = plan(_problem(), cache=TranscriptionCache(), processes=2)
+    assert len(seen) == 1 and seen[0] is not None  # the parallel plan ran and was used
+    _check_plan(_problem(), res)
+    seq = _sequential()
+    assert res.duration is not None and seq.duration is not None
+    assert abs(res.duration / seq.duration - 1) <= 5e-4, (res.duration, seq.duration)
+    # the helper's solves are counted: more solves than windows and joins of one process
+    assert res.solver.solves > seq.solver.solves
+
+
+def test_a_helper_that_dies_leaves_the_sequential_plan(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The helper process exits in its first task: the plan is the one-after-the-other
+    plan, to the last digit."""
+
+    def die(*args: Any) -> Any:
+        os._exit(5)
+
+    monkeypatch.setattr(solve_module, "_in_helper", die)
+    seen = _spy(monkeypatch)
+    res = plan(_problem(), cache=TranscriptionCache(), processes=2)
+    assert seen == [None]
+    _check_plan(_problem(), res)
+    assert res.duration == _sequential().duration
+
+
+def test_one_process_or_a_short_budget_never_forks(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = _spy(monkeypatch)
+    plan(_problem(), cache=TranscriptionCache(), processes=1)
+    assert seen == []
+    # a time limit far below what the windows need: the one-after-the-other plan cuts it
+    res = plan(_problem(), cache=TranscriptionCache(), processes=2, time_limit=1.0)
+    assert seen == [None]
+    assert res.status.ok
+
+
+@pytest.mark.parametrize(("value", "want"), [("1", 1), ("2", 2), ("7", 1), ("x", 1)])
+def test_window_processes_setting(monkeypatch: pytest.MonkeyPatch, value: str, want: int) -> None:
+    monkeypatch.setenv("PLANNER_WINDOW_PROCESSES", value)
+    assert solve_module.window_processes() == want
+
+
+def test_window_processes_auto_follows_the_idle_cores(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("PLANNER_WINDOW_PROCESSES", raising=False)
+    monkeypatch.setattr(solve_module, "idle_cores", lambda: 0)
+    assert solve_module.window_processes() == 1
+    monkeypatch.setattr(solve_module, "idle_cores", lambda: 1)
+    assert solve_module.window_processes() == 2
