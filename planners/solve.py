@@ -296,117 +296,117 @@ def _junction(sol: Solution, J: int, wide: int, fit: bool) -> Span:
     )
 
 
-def _in_helper(
-    ctx: _Context, known: list[tuple[Span, PathGuess]], task: int | tuple[Span, PathGuess]
-) -> tuple[SpanOutcome, Counters]:
-    """A helper's task (:mod:`planners.forked`): one span solved, and what it cost. An int
-    names one of the ``known`` tasks (the helper has them: they existed when it forked)."""
-    span, guess = known[task] if isinstance(task, int) else task
-    ctx.counters = Counters()
-    out = ctx.solve(span, guess)
-    return out, ctx.counters
+@dataclass
+class _Chain:
+    """Windows ``lo .. hi - 1`` of a first plan solved one after the other: their kept parts,
+    the mesh gains on them, the worst status and what the solves cost."""
+
+    parts: list[Solution]
+    gains: list[FloatArray]
+    status: PlanStatus
+    counters: Counters
 
 
-def _solve_shared(
+def _chain(
     ctx: _Context,
-    helper: Helper,
-    tasks: list[tuple[Span, PathGuess]],
-    *,
-    route_start: bool,
-    known: bool = False,
-) -> list[SpanOutcome] | None:
-    """Solve ``tasks``, the even ones here, the odd ones in ``helper`` at the same time; the
-    outcomes in order, or None if the helper failed. With ``route_start`` the first task
-    starts the route and is solved by :func:`_solve_first` (its second guess for a moving
-    start); with ``known`` the helper has ``tasks`` already and is sent their indices."""
-    theirs = list(range(1, len(tasks), 2))
-    for i in theirs:
-        helper.submit(i if known else tasks[i])
-    out: dict[int, SpanOutcome] = {}
-    for i in range(0, len(tasks), 2):
-        span, guess = tasks[i]
-        out[i] = (
-            _solve_first(ctx, span, guess) if route_start and i == 0 else ctx.solve(span, guess)
-        )
-    got = helper.results(ctx.deadline + HELPER_GRACE_SECONDS)
-    if got is None:
-        return None
-    for i, (outcome, counters) in zip(theirs, got, strict=True):
-        ctx.counters.merge(counters)
-        out[i] = outcome
-    return [out[i] for i in range(len(tasks))]
+    mesh: tuple[int, ...],
+    windows: list[tuple[int, int, int]],
+    lo: int,
+    hi: int,
+    fit: bool,
+) -> _Chain | None:
+    """Solve windows ``lo .. hi - 1`` (:func:`_windows`) one after the other, each from the
+    state its predecessor reached, as :func:`_first_plan` does; the first from the route's
+    start, or (``lo`` > 0) from rest at :func:`_front` of its first waypoint. None if a
+    window does not converge."""
+    S = len(mesh)
+    counters, ctx.counters = ctx.counters, Counters()
+    parts: list[Solution] = []
+    gains: list[FloatArray] = []
+    status = PlanStatus.optimal
+    start: FloatArray | None = None
+    try:
+        for i in range(lo, hi):
+            first, last, kept = windows[i]
+            front = _front(ctx, first) if i == lo and lo > 0 else first
+            end = "goal" if last == S else "stop"
+            span = Span(front, last, mesh[front:last], start=start, end=end, fit=fit)
+            out = _solve_first(ctx, span, ctx.guess.restrict(front, last))
+            if not out.ok:
+                return None
+            assert out.sol is not None
+            parts.append(out.sol.segments(first - front, kept - front))
+            gains.append(out.gains[first - front : kept - front])
+            status = _worse(status, out.run.status)
+            start = out.sol.boundary_state(kept - front)
+        return _Chain(parts, gains, status, ctx.counters)
+    finally:
+        spent, ctx.counters = ctx.counters, counters
+        ctx.counters.merge(spent)
+
+
+def _split(ctx: _Context, mesh: tuple[int, ...], windows: list[tuple[int, int, int]]) -> int:
+    """The window where the second chain of :func:`_parallel_first_plan` begins: the one
+    that balances the intervals the two chains solve (the second's first window longer by
+    its front)."""
+    size = [sum(mesh[first:last]) for first, last, _ in windows]
+    best, best_cost = 1, float("inf")
+    for k in range(1, len(windows)):
+        extra = sum(mesh[_front(ctx, windows[k][0]) : windows[k][0]])
+        cost = max(sum(size[:k]), extra + sum(size[k:]))
+        if cost < best_cost:
+            best, best_cost = k, cost
+    return best
 
 
 def _parallel_first_plan(ctx: _Context, mesh: tuple[int, ...], fit: bool) -> _Assembly | None:
-    """The first plan of a long route with its windows solved two at a time (this process
-    and a forked helper, :mod:`planners.forked`); None where it does not apply or fails,
-    and the caller plans one window after the other (:func:`_first_plan`).
+    """The first plan of a long route in two chains of windows solved at the same time,
+    this process and a forked helper (:mod:`planners.forked`); None where it does not apply
+    or fails, and the caller plans every window one after the other (:func:`_first_plan`).
 
-    The one-after-the-other plan starts each window in the state its predecessor reached,
-    so no two windows can be solved at once. Here each window's kept part (the same parts
-    as there) is planned from rest ``OVERLAP_SEGMENTS`` and ``OVERLAP_SECONDS`` of the
-    guess before it (:func:`_front`: the start at rest is as far from the kept part as the
-    stop at the window's end, which the other plan already trusts to be beyond the horizon
-    that decides the kept part), so the windows are independent. The kept parts are then
-    joined, and each join J (where the states of two windows differ a little) is stitched
-    by one more solve of the segments J - 1 .. J + 1 from the plan's state at J - 1 to its
-    state at J + 1 (J - 2 .. J + 2 if that fails). The joins are independent too. The plan
-    then gets the checks and repairs of every plan."""
+    The windows and their kept parts are those of :func:`_first_plan`, which starts each
+    window in the state its predecessor reached; so a chain of windows cannot be split
+    without a start for the second chain. That chain's first window, whose kept part begins
+    at waypoint J, is planned from rest ``OVERLAP_SEGMENTS`` and ``OVERLAP_SECONDS`` of the
+    guess before J (:func:`_front`: the start at rest is as far from the kept part as the
+    stop at a window's end, which the windows already trust to be beyond the horizon that
+    decides the kept part); every other window is the one-after-the-other plan's. J is
+    chosen to balance the two chains (:func:`_split`). Where they meet, the states differ a
+    little: the segments J - 1 .. J + 1 are planned again from the plan's state at J - 1 to
+    its state at J + 1 (J - 2 .. J + 2 if that fails). The plan then gets the checks and
+    repairs of every plan."""
     S = len(mesh)
     windows = _windows(ctx, mesh)
-    if len(windows) < 2 or any(kept - first < 3 for first, _, kept in windows[1:]):
+    if len(windows) < 2:
         return None
     if ctx.deadline - time.perf_counter() < PARALLEL_MIN_SECONDS_PER_INTERVAL * sum(mesh):
         return None  # a tight budget: the one-after-the-other plan knows how to cut it short
-    tasks: list[tuple[Span, PathGuess]] = []
-    for i, (first, last, _) in enumerate(windows):
-        front = 0 if i == 0 else _front(ctx, first)
-        end = "goal" if last == S else "stop"
-        span = Span(front, last, mesh[front:last], end=end, fit=fit)
-        tasks.append((span, ctx.guess.restrict(front, last)))
-    with Helper(lambda task: _in_helper(ctx, tasks, task)) as helper:
-        outs = _solve_shared(ctx, helper, tasks, route_start=True, known=True)
-        if outs is None or not all(out.ok for out in outs):
-            return None
-        parts: list[Solution] = []
-        gains: list[FloatArray] = []
-        status = PlanStatus.optimal
-        for (first, _, kept), (span, _), out in zip(windows, tasks, outs, strict=True):
-            assert out.sol is not None
-            parts.append(out.sol.segments(first - span.first, kept - span.first))
-            gains.append(out.gains[first - span.first : kept - span.first])
-            status = _worse(status, out.run.status)
-        joined = Solution.concatenate(parts)
-        stitch = [_junction(joined, first, 1, fit) for first, _, _ in windows[1:]]
-        guesses = [guess_from_solution(joined.segments(sp.first, sp.last)) for sp in stitch]
-        solved = _solve_shared(
-            ctx, helper, list(zip(stitch, guesses, strict=True)), route_start=False
-        )
-    if solved is None:
+    k = _split(ctx, mesh, windows)
+    J = windows[k][0]
+    with Helper(lambda _: _chain(ctx, mesh, windows, k, len(windows), fit)) as helper:
+        helper.submit("chain")
+        ours = _chain(ctx, mesh, windows, 0, k, fit)
+        got = None if ours is None else helper.results(ctx.deadline + HELPER_GRACE_SECONDS)
+    if ours is None or got is None or got[0] is None:
         return None
-    gain = np.concatenate(gains)
-    pieces: list[Solution] = []
-    at = 0
-    for sp, out in zip(stitch, solved, strict=True):
-        if not out.ok:
-            # two segments either side (within the kept parts: each has at least three)
-            J = sp.first + 1
-            if at > J - 2:
-                return None
-            sp = _junction(joined, J, 2, fit)
-            out = ctx.solve(sp, guess_from_solution(joined.segments(sp.first, sp.last)))
-            if not out.ok:
-                return None
-        assert out.sol is not None
-        if sp.first > at:
-            pieces.append(joined.segments(at, sp.first))
-        pieces.append(out.sol)
-        gain[sp.first : sp.last] = out.gains
-        status = _worse(status, out.run.status)
-        at = sp.last
-    if at < S:
-        pieces.append(joined.segments(at, S))
-    return _Assembly(Solution.concatenate(pieces), status, gain)
+    theirs: _Chain = got[0]
+    ctx.counters.merge(theirs.counters)
+    joined = Solution.concatenate([*ours.parts, *theirs.parts])
+    status = _worse(ours.status, theirs.status)
+    gain = np.concatenate([*ours.gains, *theirs.gains])
+    for wide in (w for w in (1, 2) if J - w >= 0 and J + w <= S):
+        span = _junction(joined, J, wide, fit)
+        out = ctx.solve(span, guess_from_solution(joined.segments(span.first, span.last)))
+        if out.ok:
+            break
+    else:
+        return None
+    assert out.sol is not None
+    pieces = [joined.segments(0, span.first), out.sol]
+    if span.last < S:
+        pieces.append(joined.segments(span.last, S))
+    gain[span.first : span.last] = out.gains
+    return _Assembly(Solution.concatenate(pieces), _worse(status, out.run.status), gain)
 
 
 def _solve_first(ctx: _Context, span: Span, guess: PathGuess) -> SpanOutcome:

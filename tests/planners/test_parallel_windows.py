@@ -1,6 +1,6 @@
-"""A long route's windows solved two at a time (:func:`planners.solve._parallel_first_plan`):
-the same plan as one window after the other, and the one-after-the-other plan whenever the
-helper fails."""
+"""A long route's windows in two chains solved at the same time
+(:func:`planners.solve._parallel_first_plan`): the same plan as one window after the other,
+and the one-after-the-other plan whenever the helper fails."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+import planners.forked as forked_module
 import planners.solve as solve_module
 from examples.warehouse_routes import warehouse_route
 from planners import PlanProblem, PlanResult, plan
@@ -48,7 +49,7 @@ def _spy(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
 
 def test_parallel_windows_plan_the_same_route(monkeypatch: pytest.MonkeyPatch) -> None:
     """Every check of a plan holds, and the duration is the one-after-the-other plan's to
-    0.05 % (each join is planned again from the states either side of it)."""
+    0.05 % (the join of the chains is planned again from the states either side of it)."""
     seen = _spy(monkeypatch)
     res = plan(_problem(), cache=TranscriptionCache(), processes=2)
     assert len(seen) == 1 and seen[0] is not None  # the parallel plan ran and was used
@@ -56,18 +57,18 @@ def test_parallel_windows_plan_the_same_route(monkeypatch: pytest.MonkeyPatch) -
     seq = _sequential()
     assert res.duration is not None and seq.duration is not None
     assert abs(res.duration / seq.duration - 1) <= 5e-4, (res.duration, seq.duration)
-    # the helper's solves are counted: more solves than windows and joins of one process
+    # the helper's solves are counted: the windows, the second chain's start and the join
     assert res.solver.solves > seq.solver.solves
 
 
 def test_a_helper_that_dies_leaves_the_sequential_plan(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The helper process exits in its first task: the plan is the one-after-the-other
-    plan, to the last digit."""
+    """The helper process exits before its task: the plan is the one-after-the-other plan,
+    to the last digit."""
 
-    def die(*args: Any) -> Any:
+    def die(*args: Any) -> None:
         os._exit(5)
 
-    monkeypatch.setattr(solve_module, "_in_helper", die)
+    monkeypatch.setattr(forked_module, "_serve", die)
     seen = _spy(monkeypatch)
     res = plan(_problem(), cache=TranscriptionCache(), processes=2)
     assert seen == [None]
