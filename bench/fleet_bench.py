@@ -61,6 +61,7 @@ from bench.toppra_baseline import toppra_plan
 from examples.warehouse_routes import warehouse_route
 from model import native
 from planners import PlanProblem, PlanStatus, plan, warm_up
+from planners.forked import idle_cores
 from planners.transcription import COMMON_FAMILIES, interval_functions
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -352,6 +353,12 @@ def main(argv: list[str] | None = None) -> int:
             if compiled
             else f"interpreted (PLANNER_NATIVE={native.mode()}, compiler {native.compiler()})"
         )
+    )
+    mode = os.environ.get("PLANNER_WINDOW_PROCESSES", "auto")
+    print(
+        f"window processes: PLANNER_WINDOW_PROCESSES={mode} (auto: a forked helper for a "
+        f"long route's second chain of windows when a core is idle; idle now: {idle_cores()}; "
+        "PLANNER_WINDOW_PROCESSES=1 measures one chain)"
     )
     rows, verdicts = section_a(sizes, args.routes, args.seed)
     scale = statistics.median(r.toppra_seconds for r in rows) / REFERENCE_TOPPRA
