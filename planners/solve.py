@@ -402,7 +402,8 @@ def _parallel_first_plan(ctx: _Context, mesh: tuple[int, ...], fit: bool) -> _As
     else:
         return None
     assert out.sol is not None
-    pieces = [joined.segments(0, span.first), out.sol]
+    pieces = [joined.segments(0, span.first)] if span.first > 0 else []
+    pieces.append(out.sol)
     if span.last < S:
         pieces.append(joined.segments(span.last, S))
     gain[span.first : span.last] = out.gains
