@@ -20,7 +20,7 @@ from planners import PlanProblem, PlanResult, PlanStatus, plan
 from planners.checks import dense_check, inconsistent_segments
 from planners.fallback import stop_and_turn
 from planners.guess import initial_guess
-from planners.solve import WINDOW_INTERVALS, solve_on_mesh
+from planners.solve import WINDOW_INTERVALS, _reserve, solve_on_mesh
 from planners.transcription import TranscriptionCache
 from tests.planners.helpers import SCENARIO_DIR, scenario_names
 
@@ -130,7 +130,13 @@ def test_time_limit_during_windows_keeps_what_was_optimised() -> None:
     shorter than stop-and-turn all the way, longer than the full optimisation."""
     problem, full, _ = _long()
     assert full.duration is not None
-    cut = plan(problem, time_limit=0.5 * _long_wall_seconds(), cache=TranscriptionCache())
+    # half of the plan's time for the optimisation, on top of what the planner keeps back
+    # for building the result (0.17 s here): a limit of half the wall time alone left the
+    # first window too little on a fast run (0.30 s limit, 0.13 s to optimise)
+    resolved = problem.resolved()
+    reserve = _reserve(resolved, initial_guess(resolved))
+    limit = reserve + 0.5 * _long_wall_seconds()
+    cut = plan(problem, time_limit=limit, cache=TranscriptionCache())
     _check_plan(problem, cut)
     assert cut.status is PlanStatus.acceptable
     assert "cut the optimisation short at waypoint" in cut.message
