@@ -70,13 +70,6 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _write_all(fd: int, data: bytes) -> None:
-    view = memoryview(data)
-    while view:
-        n = os.write(fd, view)
-        view = view[n:]
-
-
 def _read_exactly(fd: int, n: int, deadline: float | None) -> bytes | None:
     """``n`` bytes from ``fd``, or None at end of file or when ``deadline`` (a
     ``time.perf_counter()`` value) passes."""
@@ -97,10 +90,6 @@ def _read_exactly(fd: int, n: int, deadline: float | None) -> bytes | None:
 def _message(obj: Any) -> bytes:
     data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
     return _HEADER.pack(len(data)) + data
-
-
-def _send(fd: int, obj: Any) -> None:
-    _write_all(fd, _message(obj))
 
 
 def _receive(fd: int, deadline: float | None) -> tuple[bool, Any]:
@@ -204,15 +193,12 @@ class Helper:
         self.failed = False
 
     def _flush(self) -> None:
-        while self._unsent and self._tasks is not None:
-            try:
-                n = os.write(self._tasks, self._unsent)
-            except BlockingIOError:
-                return
-            except OSError:
-                self.failed = True
-                return
-            del self._unsent[:n]
+        if self._tasks is None:
+            return
+        try:
+            _flush(self._tasks, self._unsent)
+        except OSError:
+            self.failed = True
 
     def submit(self, task: Any) -> None:
         """Queue ``task`` for the helper (sent at once as far as its pipe takes it)."""

@@ -212,15 +212,13 @@ def _first_plan(
     parts: list[Solution] = []
     gains: list[FloatArray] = []
     status = PlanStatus.optimal
-    first, start = 0, None
+    start: FloatArray | None = None
     tail: Solution | None = None  # the last window beyond its kept part (to its stop)
     tail_end = 0
-    while True:
-        last = _window_end(mesh, first)
-        final = last == S
+    for first, last, kept in _windows(ctx, mesh):
         out: SpanOutcome | None = None
         if not _hopeless(ctx, sum(mesh[first:last])):
-            end = "goal" if final else "stop"
+            end = "goal" if last == S else "stop"
             span = Span(first, last, mesh[first:last], start=start, end=end, fit=fit)
             out = _solve_first(ctx, span, ctx.guess.restrict(first, last))
         if out is None or out.run.status is PlanStatus.time_limit:
@@ -230,15 +228,12 @@ def _first_plan(
         if not out.ok:
             return out
         assert out.sol is not None
-        kept = last if final else _kept_end(ctx, first, last)
         parts.append(out.sol.segments(0, kept - first))
         gains.append(out.gains[: kept - first])
         status = _worse(status, out.run.status)
-        if final:
-            break
-        tail, tail_end = out.sol.segments(kept - first, last - first), last
-        start = out.sol.boundary_state(kept - first)
-        first = kept
+        if kept < last:
+            tail, tail_end = out.sol.segments(kept - first, last - first), last
+            start = out.sol.boundary_state(kept - first)
     return _Assembly(Solution.concatenate(parts), status, np.concatenate(gains))
 
 
@@ -256,7 +251,10 @@ def window_processes() -> int:
 
 
 def _windows(ctx: _Context, mesh: tuple[int, ...]) -> list[tuple[int, int, int]]:
-    """The windows of the one-after-the-other first plan: (first, last, kept end) each."""
+    """The windows of a long route's first plan, (first, last, kept end) each: the next
+    window begins where its predecessor's kept part ends, the last one's is the goal (S).
+    They depend on the mesh and the guess only, so both :func:`_first_plan` and the
+    parallel plan's chains (:func:`_chain`) walk the same ones."""
     S = len(mesh)
     out: list[tuple[int, int, int]] = []
     first = 0
@@ -299,12 +297,11 @@ def _junction(sol: Solution, J: int, wide: int, fit: bool) -> Span:
 @dataclass
 class _Chain:
     """Windows ``lo .. hi - 1`` of a first plan solved one after the other: their kept parts,
-    the mesh gains on them, the worst status and what the solves cost."""
+    the mesh gains on them and the worst status."""
 
     parts: list[Solution]
     gains: list[FloatArray]
     status: PlanStatus
-    counters: Counters
 
 
 def _chain(
@@ -320,29 +317,30 @@ def _chain(
     start, or (``lo`` > 0) from rest at :func:`_front` of its first waypoint. None if a
     window does not converge."""
     S = len(mesh)
-    counters, ctx.counters = ctx.counters, Counters()
     parts: list[Solution] = []
     gains: list[FloatArray] = []
     status = PlanStatus.optimal
     start: FloatArray | None = None
-    try:
-        for i in range(lo, hi):
-            first, last, kept = windows[i]
-            front = _front(ctx, first) if i == lo and lo > 0 else first
-            end = "goal" if last == S else "stop"
-            span = Span(front, last, mesh[front:last], start=start, end=end, fit=fit)
-            out = _solve_first(ctx, span, ctx.guess.restrict(front, last))
-            if not out.ok:
-                return None
-            assert out.sol is not None
-            parts.append(out.sol.segments(first - front, kept - front))
-            gains.append(out.gains[first - front : kept - front])
-            status = _worse(status, out.run.status)
-            start = out.sol.boundary_state(kept - front)
-        return _Chain(parts, gains, status, ctx.counters)
-    finally:
-        spent, ctx.counters = ctx.counters, counters
-        ctx.counters.merge(spent)
+    for i in range(lo, hi):
+        first, last, kept = windows[i]
+        front = _front(ctx, first) if i == lo and lo > 0 else first
+        end = "goal" if last == S else "stop"
+        span = Span(front, last, mesh[front:last], start=start, end=end, fit=fit)
+        out = _solve_first(ctx, span, ctx.guess.restrict(front, last))
+        if not out.ok:
+            return None
+        assert out.sol is not None
+        parts.append(out.sol.segments(first - front, kept - front))
+        gains.append(out.gains[first - front : kept - front])
+        status = _worse(status, out.run.status)
+        start = out.sol.boundary_state(kept - front)
+    return _Chain(parts, gains, status)
+
+
+def _helper_chain(ctx: _Context, *args: Any) -> tuple[_Chain | None, Counters]:
+    """The helper's task: :func:`_chain` on its copy of ``ctx``, and what its solves cost."""
+    ctx.counters = Counters()
+    return _chain(ctx, *args), ctx.counters
 
 
 def _split(ctx: _Context, mesh: tuple[int, ...], windows: list[tuple[int, int, int]]) -> int:
@@ -359,7 +357,9 @@ def _split(ctx: _Context, mesh: tuple[int, ...], windows: list[tuple[int, int, i
     return best
 
 
-def _parallel_first_plan(ctx: _Context, mesh: tuple[int, ...], fit: bool) -> _Assembly | None:
+def _parallel_first_plan(
+    ctx: _Context, mesh: tuple[int, ...], fit: bool, processes: int | None
+) -> _Assembly | None:
     """The first plan of a long route in two chains of windows solved at the same time,
     this process and a forked helper (:mod:`planners.forked`); None where it does not apply
     or fails, and the caller plans every window one after the other (:func:`_first_plan`).
@@ -374,8 +374,13 @@ def _parallel_first_plan(ctx: _Context, mesh: tuple[int, ...], fit: bool) -> _As
     chosen to balance the two chains (:func:`_split`). Where they meet, the states differ a
     little: the segments J - 1 .. J + 1 are planned again from the plan's state at J - 1 to
     its state at J + 1 (J - 2 .. J + 2 if that fails). The plan then gets the checks and
-    repairs of every plan."""
+    repairs of every plan. ``processes``: as :func:`plan`'s (None: :func:`window_processes`,
+    read only for a route that has windows)."""
     S = len(mesh)
+    if ctx.fixed or sum(mesh) <= WINDOW_INTERVALS:
+        return None  # planned whole (:func:`_first_plan`)
+    if processes is None and window_processes() < 2:
+        return None
     windows = _windows(ctx, mesh)
     if len(windows) < 2:
         return None
@@ -383,14 +388,16 @@ def _parallel_first_plan(ctx: _Context, mesh: tuple[int, ...], fit: bool) -> _As
         return None  # a tight budget: the one-after-the-other plan knows how to cut it short
     k = _split(ctx, mesh, windows)
     J = windows[k][0]
-    with Helper(lambda _: _chain(ctx, mesh, windows, k, len(windows), fit)) as helper:
+    with Helper(lambda _: _helper_chain(ctx, mesh, windows, k, len(windows), fit)) as helper:
         helper.submit("chain")
         ours = _chain(ctx, mesh, windows, 0, k, fit)
         got = None if ours is None else helper.results(ctx.deadline + HELPER_GRACE_SECONDS)
-    if ours is None or got is None or got[0] is None:
+    if ours is None or got is None:
         return None
-    theirs: _Chain = got[0]
-    ctx.counters.merge(theirs.counters)
+    theirs, spent = got[0]
+    ctx.counters.merge(spent)
+    if theirs is None:
+        return None
     joined = Solution.concatenate([*ours.parts, *theirs.parts])
     status = _worse(ours.status, theirs.status)
     gain = np.concatenate([*ours.gains, *theirs.gains])
@@ -703,7 +710,6 @@ def plan(
             :func:`window_processes`.
     """
     cache = cache or DEFAULT_CACHE
-    processes = window_processes() if processes is None else processes
     deadline = time.perf_counter() + time_limit
     problem = problem.resolved()
     guess = (_guess_from_result(warm_start) if warm_start is not None else None) or initial_guess(
@@ -732,8 +738,8 @@ def plan(
             first = _Assembly(whole.sol, whole.run.status, whole.gains)
         else:
             whole = None
-    if first is None and processes > 1 and can_fork():
-        first = _parallel_first_plan(ctx, mesh, fit=hint is None)
+    if first is None and processes != 1 and can_fork():
+        first = _parallel_first_plan(ctx, mesh, hint is None, processes)
     if first is None:
         first = _first_plan(ctx, mesh, fit=hint is None)
     if isinstance(first, _Cut):
