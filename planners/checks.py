@@ -9,7 +9,7 @@ import numpy as np
 
 from model.direct import interval_end_states, simulate_fixed_step
 from model.dynamics import FloatArray, state_derivative, wheel_torques_for
-from model.kinematics import window_inconsistency
+from model.kinematics import motor_speeds, window_inconsistency
 from planners.constraints import CORRIDOR, MOTOR_TORQUE, POINT_FAMILIES, limit_samples
 from planners.problem import PlanProblem
 from planners.references import bounded_projection, quadrature_loads
@@ -189,9 +189,29 @@ def sample_times(duration: float, period: float) -> FloatArray:
     return t
 
 
-def torque_samples(problem: PlanProblem, sol: Solution, t: FloatArray) -> FloatArray:
+def torque_bounds(problem: PlanProblem, z: FloatArray) -> FloatArray:
+    """The largest |T| [N m] each motor may hold at states ``z`` (K, >= 5), shape (K, 2):
+    the torque limit, and where a power limit P is given also P / |omega_m| (the power row
+    |T omega_m| <= P of :class:`planners.constraints.MotorPower` solved for the torque)."""
+    lim = problem.limits
+    out = np.full((z.shape[0], 2), float(lim.motor_torque))
+    if lim.motor_power is not None:
+        robot = problem.robot
+        wm = np.column_stack(
+            motor_speeds(z[:, 3], z[:, 4], robot.gear_ratio, robot.wheel_radius, robot.half_track)
+        )
+        with np.errstate(divide="ignore"):
+            out = np.minimum(out, float(lim.motor_power) / np.abs(wm))
+    return out
+
+
+def torque_samples(
+    problem: PlanProblem, sol: Solution, t: FloatArray, z: FloatArray | None = None
+) -> FloatArray:
     """Motor torque references (K, 2) on the grid ``t``: eq. (15) on the polynomials,
-    projected onto linear interpolation within the torque limit (:mod:`planners.references`).
+    projected onto linear interpolation within the torque limits (:mod:`planners.references`):
+    the torque limit, and the power limit at the states ``z`` (K, 7) of the samples
+    (:func:`torque_bounds`; evaluated here when not given).
 
     The projection's loads integral T phi_i dt are taken piece by piece between the union of
     the output samples and the mesh points (where T is smooth), by Gauss-Legendre
@@ -204,10 +224,16 @@ def torque_samples(problem: PlanProblem, sol: Solution, t: FloatArray) -> FloatA
     a, L = breaks[:-1], np.diff(breaks)
     tq = (a[:, None] + L[:, None] * (x[None, :] + 1.0) / 2.0).ravel()
     wq = (L[:, None] * wx[None, :] / 2.0).ravel()
-    z, zdot = sampled(problem, sol, tq)
-    loads = quadrature_loads(t, tq, wq, reference_torques(problem, z, zdot))
-    bound = problem.limits.motor_torque
-    out = np.column_stack([bounded_projection(t, loads[:, c], bound) for c in range(2)])
+    zq, zdotq = sampled(problem, sol, tq)
+    loads = quadrature_loads(t, tq, wq, reference_torques(problem, zq, zdotq))
+    if problem.limits.motor_power is not None and z is None:
+        z = sampled(problem, sol, t)[0]
+    bound = (
+        torque_bounds(problem, z)
+        if z is not None
+        else np.full((t.size, 2), float(problem.limits.motor_torque))
+    )
+    out = np.column_stack([bounded_projection(t, loads[:, c], bound[:, c]) for c in range(2)])
     z0 = problem.start_vector()
     if z0 is not None:
         # a moving start: the references begin at the torques the motors hold now (the

@@ -100,7 +100,7 @@ def sample_plan(problem: PlanProblem, sol: Solution, grid: SampleGrid | None = N
     waypoint times."""
     grid = grid or SampleGrid.of(problem, sol)
     t, z, zdot = grid.t, grid.z, grid.zdot
-    T = torque_samples(problem, sol, t)
+    T = torque_samples(problem, sol, t, z)
     traj = trajectory_of(problem, t, z, zdot)
     sim = simulate_fixed_step(problem.robot, z[0, :5], t, T, t_out=sol.waypoint_times)
     pts = np.array([[w.x, w.y] for w in problem.waypoints])

@@ -78,25 +78,28 @@ def projection(t: FloatArray, b: FloatArray) -> FloatArray:
     return c
 
 
-def impulse_preserving_clip(t: FloatArray, c: FloatArray, bound: float) -> FloatArray:
-    """Clip ``c`` to [-bound, bound] and hand each clipped excess to the nearest samples
+def impulse_preserving_clip(t: FloatArray, c: FloatArray, bound: float | FloatArray) -> FloatArray:
+    """Clip ``c`` to [-bound_i, bound_i] and hand each clipped excess to the nearest samples
     (1, then 2, ... up to ``MAX_SPREAD`` away, before after) that have room, so that the
     interpolant's integral (impulse) is unchanged: sample i carries the weight
-    w_i = (h_{i-1} + h_i) / 2 in that integral, so an excess e_i moves as e_i w_i / w_j."""
+    w_i = (h_{i-1} + h_i) / 2 in that integral, so an excess e_i moves as e_i w_i / w_j.
+    ``bound``: one value, or one per sample (K,) (a limit that depends on the state, such as
+    the power limit's P / |omega_m|), every value >= 0."""
     out = c.copy()
+    lim = np.broadcast_to(np.asarray(bound, dtype=float), out.shape)
     h = np.diff(t)
     w = np.zeros(t.size)
     w[:-1] += h / 2
     w[1:] += h / 2
     n = t.size
-    for i in np.flatnonzero(np.abs(out) > bound):
-        excess = (out[i] - np.sign(out[i]) * bound) * w[i]  # impulse to move [N m s]
-        out[i] = np.sign(out[i]) * bound
+    for i in np.flatnonzero(np.abs(out) > lim):
+        excess = (out[i] - np.sign(out[i]) * lim[i]) * w[i]  # impulse to move [N m s]
+        out[i] = np.sign(out[i]) * lim[i]
         for step in range(1, MAX_SPREAD + 1):
             for j in (i - step, i + step):
                 if excess == 0.0 or not 0 <= j < n:
                     continue
-                room = (np.sign(excess) * bound - out[j]) * w[j]
+                room = (np.sign(excess) * lim[j] - out[j]) * w[j]
                 if room * excess <= 0.0:
                     continue
                 take = excess if abs(excess) <= abs(room) else room
@@ -105,10 +108,11 @@ def impulse_preserving_clip(t: FloatArray, c: FloatArray, bound: float) -> Float
     return out
 
 
-def bounded_projection(t: FloatArray, b: FloatArray, bound: float) -> FloatArray:
+def bounded_projection(t: FloatArray, b: FloatArray, bound: float | FloatArray) -> FloatArray:
     """Samples c (K,): the L2 projection of the module docstring, then clipped to
     |c| <= bound with the clipped impulse moved to neighbouring samples.
 
-    t: (K,) grid; b: (K,) loads from :func:`hat_loads`.
+    t: (K,) grid; b: (K,) loads from :func:`hat_loads`; bound: one value or one per sample
+    (K,) (:func:`impulse_preserving_clip`).
     """
     return impulse_preserving_clip(t, projection(t, b), bound)

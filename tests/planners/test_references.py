@@ -50,3 +50,24 @@ def test_clipping_keeps_the_impulse() -> None:
     c = bounded_projection(t, loads, 1.0)
     exact = float(np.sum((f[:-1] + f[1:]) / 2 * np.diff(tf)))
     assert _interp_integral(t, c) == pytest.approx(exact, abs=1e-9)
+
+
+def test_a_bound_per_sample_holds_at_every_sample_and_keeps_the_impulse() -> None:
+    # a profile riding a state-dependent limit b(t) = 1 / (0.5 + t) (the power limit's
+    # P / |omega_m| shape: the allowed torque falls as the motor speeds up), entered at a kink
+    t = np.linspace(0.0, 2.0, 41)
+    tf = np.union1d(np.linspace(0.0, 2.0, 40001), [0.537])
+    f = np.minimum(4.0 * tf, 1.0 / (0.5 + tf))
+    loads = hat_loads(t, tf, f[:, None])[:, 0]
+    bound = 1.0 / (0.5 + t)
+    unbounded = bounded_projection(t, loads, 1e9)
+    assert np.max(unbounded / bound) > 1.0 + 1e-4  # the plain projection overshoots it
+    c = bounded_projection(t, loads, bound)
+    assert np.all(np.abs(c) <= bound * (1.0 + 1e-12))
+    # the clipped impulse goes to samples with room (before the kink), so the integral stays
+    exact = float(np.sum((f[:-1] + f[1:]) / 2 * np.diff(tf)))
+    assert _interp_integral(t, c) == pytest.approx(exact, abs=1e-9)
+    # a single value is the same as that value at every sample
+    np.testing.assert_array_equal(
+        bounded_projection(t, loads, 0.9), bounded_projection(t, loads, np.full(t.size, 0.9))
+    )
