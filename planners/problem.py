@@ -263,8 +263,11 @@ class PlanProblem(Route):
         for k in range(len(self.waypoints) - 1):
             a, b = self.waypoints[k], self.waypoints[k + 1]
             if math.hypot(b.x - a.x, b.y - a.y) < MIN_WAYPOINT_SPACING:
-                raise ValueError(
-                    f"waypoints {k} and {k + 1} are closer than {MIN_WAYPOINT_SPACING} m"
+                raise _field_error(
+                    ("waypoints", k + 1),
+                    "waypoint_spacing",
+                    f"waypoints {k} and {k + 1} are closer than {MIN_WAYPOINT_SPACING} m",
+                    {"x": b.x, "y": b.y},
                 )
         if isinstance(self.corridor, list) and len(self.corridor) != len(self.waypoints) - 1:
             raise _field_error(

@@ -761,7 +761,7 @@ def plan(
     msg = (
         "optimal"
         if status is PlanStatus.optimal
-        else "IPOPT stopped at its acceptable tolerance (1e-4 instead of 1e-6) on a part of "
+        else "IPOPT stopped at its acceptable tolerance (1e-4 instead of 1e-5) on a part of "
         "the route; every check of the plan passed"
     )
     over = {k: v for k, v in dense.items() if v > 1 + DENSE_TOLERANCE}

@@ -670,7 +670,10 @@ def _expressions(layout: Layout, interpreted: bool = False) -> dict[str, Any]:
 
 
 IPOPT_OPTIONS: dict[str, Any] = {
-    "tol": 1e-6,
+    # the optimality tolerance: durations within about 1e-5 of IPOPT's optimum at 1e-6
+    # (+0.001 %), 11 % fewer iterations on new warehouse routes (the last iterations of a
+    # solve only tighten the barrier below what the plan's checks can see; bench/README.md)
+    "tol": 1e-5,
     "acceptable_tol": 1e-4,
     "acceptable_iter": 5,
     "max_iter": 3000,

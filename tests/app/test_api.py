@@ -116,6 +116,7 @@ def test_cross_field_errors_of_the_planner_are_validation_errors(client: httpx.C
     body["waypoints"][1] = {"x": 0.001, "y": 0.0}
     p = problem(client.post("/v1/plan", json=body), 422, "validation_error")
     assert "closer than" in (p.errors or [])[0].message
+    assert [e.field for e in p.errors or []] == ["waypoints.1"]  # the one too close
     body = {**scenario("square-4m"), "robot": {"gear_ratio": 0}}
     p = problem(client.post("/v1/plan", json=body), 422, "validation_error")
     assert [e.field for e in p.errors or []] == ["robot.gear_ratio"]

@@ -413,7 +413,7 @@ def test_the_solver_cache_does_not_mix_profiles(server: LiveServer) -> None:
     # the two robots plan differently, so a mixed-up cache would show
     assert abs(fresh["heavy-cart"] / fresh["compact-amr"] - 1) > 0.01, fresh
     # a repeat is solved again as one NLP on the mesh its first plan ended on, which IPOPT
-    # (tol 1e-6) may end a few 1e-6 of the duration away from the first plan (2.5e-6 seen);
-    # a mixed-up cache would be 10 % off
+    # (tol 1e-5) may end some 1e-5 of the duration away from the first plan; a mixed-up
+    # cache would be 10 % off
     for name, duration in [*served, *ref["shared"]]:
-        assert duration == pytest.approx(fresh[name], rel=1e-5), (name, duration, served, ref)
+        assert duration == pytest.approx(fresh[name], rel=1e-4), (name, duration, served, ref)
