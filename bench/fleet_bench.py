@@ -28,7 +28,10 @@ C. HTTP end to end (client side, ``python -m app`` on loopback, one worker): the
 Machines of this kind differ in speed, so every time target of the fleet is judged as a ratio
 to TOPP-RA's compute time on the same waypoints in the same run (the targets' seconds are
 those ratios times 25 ms, TOPP-RA's time where they were set); the printed "scale" is this
-machine's TOPP-RA median over 25 ms, and the HTTP targets are multiplied by it.
+machine's TOPP-RA median over 25 ms. The machine's speed drifts within a run (2-4x within an
+hour on a shared host), so each HTTP target of part C is multiplied by the scale measured
+beside it instead (:func:`local_scale`: TOPP-RA on one route of each size, just before and
+just after that figure's requests; both scales are printed).
 """
 
 from __future__ import annotations
@@ -256,6 +259,15 @@ def section_b(n: int, routes: int, seed0: int, scale: float) -> list[str]:
     ]
 
 
+def local_scale(sizes: list[int], seed0: int) -> float:
+    """This machine's speed now: TOPP-RA's median compute time on one route of each size in
+    ``sizes`` (the mix whose median gives the run's scale), over REFERENCE_TOPPRA."""
+    seconds = [
+        toppra_plan(PlanProblem.from_request(warehouse_route(n, seed0))).seconds for n in sizes
+    ]
+    return statistics.median(seconds) / REFERENCE_TOPPRA
+
+
 def _post(client: httpx.Client, body: dict[str, Any]) -> tuple[float, int, dict[str, Any]]:
     t0 = time.perf_counter()
     r = client.post("/v1/plan", json=body)
@@ -291,30 +303,41 @@ def section_c(sizes: list[int], routes: int, seed0: int, scale: float) -> list[s
                 "long-route-30 repeat": {**_scenario("long-route-30"), "currents": False},
                 "square-4m currents": _scenario("square-4m"),
             }
+            local: dict[str, float] = {}
             for name, body in reps.items():
                 walls = []
+                before = local_scale(sizes, seed0)
                 for _ in range(11):
                     w, code, _ = _post(client, body)
                     walls.append(w)
                 figures[name] = pct(walls[1:], 50)
+                local[name] = 0.5 * (before + local_scale(sizes, seed0))
             for name, got in figures.items():
-                target = HTTP_TARGETS[name] * scale
+                # the machine's speed drifts within a run (2-4x within an hour here), so each
+                # repeat figure is judged by TOPP-RA timed beside it (before and after it)
+                target = HTTP_TARGETS[name] * local[name]
                 verdicts.append(
                     f"HTTP {name}: p50 {got * 1e3:.0f} ms (target <= {target * 1e3:.0f} ms = "
-                    f"{HTTP_TARGETS[name] * 1e3:.0f} ms x scale): {verdict(got <= target)}"
+                    f"{HTTP_TARGETS[name] * 1e3:.0f} ms x scale {local[name]:.2f} beside it; "
+                    f"x the run's scale {scale:.2f}: {HTTP_TARGETS[name] * scale * 1e3:.0f} ms): "
+                    f"{verdict(got <= target)}"
                 )
             if 200 in sizes:
                 walls, oks = [], []
+                before = local_scale(sizes, seed0)
                 for k in range(routes):
                     body = {**warehouse_route(200, seed0 + k), "currents": False}
                     w, code, plan_ = _post(client, {**body, "time_limit": TIME_LIMIT})
                     walls.append(w)
                     oks.append(code == 200 and plan_.get("verification") is not None)
-                target = TIME_LIMIT_ANSWER * scale
+                beside = 0.5 * (before + local_scale(sizes, seed0))
+                target = TIME_LIMIT_ANSWER * beside
                 verdicts.append(
                     f"HTTP time_limit {TIME_LIMIT} s on N=200: every answer 200 and verified "
                     f"{all(oks)}, max {max(walls):.3f} s (target <= {target:.3f} s = 0.35 s x "
-                    f"scale): {verdict(all(oks) and max(walls) <= target)}"
+                    f"scale {beside:.2f} beside it; x the run's scale {scale:.2f}: "
+                    f"{TIME_LIMIT_ANSWER * scale:.3f} s): "
+                    f"{verdict(all(oks) and max(walls) <= target)}"
                 )
     finally:
         server.stop()

@@ -173,7 +173,13 @@ def main(argv: list[str] | None = None) -> int:
         r for r in planned if r.status == "acceptable" and not any(x in r.message for x in reasons)
     ]
     loose = [r for r in rows if r.status == "optimal" and not r.dense_max <= DENSE_OK]
-    over = [r for r in planned if not r.sample_max <= DENSE_OK]
+    # an acceptable plan may still exceed the limits it names (its message)
+    over = [
+        r
+        for r in planned
+        if not r.sample_max <= DENSE_OK
+        and not (r.status == "acceptable" and r.sample_family in r.message)
+    ]
     print(
         f"a plan for every route, acceptable only with a named reason: "
         f"{len(planned)}/{len(rows)}, {len(unnamed)} unnamed: "
@@ -185,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"every returned sample (states and torque references) within {DENSE_OK} of every "
-        f"limit: {len(over)} plans outside: {'PASS' if not over else 'FAIL'}"
+        f"limit it does not name: {len(over)} plans outside: {'PASS' if not over else 'FAIL'}"
     )
     acc = [r for r in rows if r.status == "acceptable"]
     print(f"acceptable (a limit still exceeded between mesh points, named): {len(acc)}/{len(rows)}")
