@@ -78,9 +78,12 @@ class PageRun:
         self.page = page
         self.errors: list[str] = []
         self.plan_bodies: list[dict[str, Any]] = []
+        #: the answers to those requests, as the page received them (read with .json())
+        self.plan_responses: list[Any] = []
         page.on("console", self._console)
         page.on("pageerror", lambda exc: self.errors.append(f"page error: {exc}"))
         page.on("request", self._request)
+        page.on("response", self._response)
 
     def _console(self, msg: Any) -> None:
         if msg.type == "error":
@@ -89,6 +92,10 @@ class PageRun:
     def _request(self, request: Any) -> None:
         if request.method == "POST" and request.url.endswith("/v1/plan"):
             self.plan_bodies.append(json.loads(request.post_data or "{}"))
+
+    def _response(self, response: Any) -> None:
+        if response.request.method == "POST" and response.url.endswith("/v1/plan"):
+            self.plan_responses.append(response)
 
     def unexpected_errors(self, allowed_statuses: tuple[int, ...] = ()) -> list[str]:
         """Console errors, less Chromium's own log line of an expected error answer."""
@@ -367,9 +374,10 @@ def test_replan_from_here_draws_old_and_new_plans(
     original = run.plan_bodies[-1]
     assert page.get_attribute("#planview", "data-plans") == "1"
     assert page.is_disabled("#replan")  # no time picked yet
-    api = post_plan(server, original)
-    assert api.status_code == 200, api.text
-    plan = api.json()
+    # the plan the page shows, as it received it (a second request for the same body is
+    # solved again, and may differ from it within IPOPT's tolerance)
+    assert run.plan_responses[-1].status == 200
+    plan = run.plan_responses[-1].json()
 
     # pick a time mid-plan by clicking the speed plot, then replan from there
     page.wait_for_selector(".plot .uplot", timeout=10_000)
@@ -405,11 +413,13 @@ def test_replan_from_here_draws_old_and_new_plans(
     }
 
     # the new plan shown is the API's answer for that body; it finishes the old one's route
-    new = post_plan(server, sent)
-    assert new.status_code == 200, new.text
-    replanned = new.json()
+    assert len(run.plan_responses) == 2 and run.plan_responses[-1].status == 200
+    replanned = run.plan_responses[-1].json()
     shown = float(page.get_attribute("#sum-duration", "data-value") or "nan")
     assert shown == pytest.approx(replanned["duration"], rel=1e-6)
+    again = post_plan(server, sent)  # the same body through the API
+    assert again.status_code == 200, again.text
+    assert again.json()["duration"] == pytest.approx(replanned["duration"], rel=1e-4)
     assert replanned["duration"] == pytest.approx(plan["duration"] - t, rel=0.01)
     assert page.get_attribute("#planview", "data-plans") == "2"
     assert table_points(page) == [(w["x"], w["y"]) for w in sent["waypoints"]]
@@ -441,10 +451,15 @@ def test_lanes_are_drawn_and_a_bad_corridor_is_not_sent(run: PageRun, server: Li
     assert body["corridor"] == lanes
     assert page.get_attribute("#planview", "data-lanes") == "3"
     run.shot("10-lanes")
+    # the duration shown is that of the page's answer; the same body again through the API
+    # is solved again (on the mesh the first plan ended on), within IPOPT's tolerance of it
+    assert run.plan_responses[-1].status == 200
+    got = run.plan_responses[-1].json()["duration"]
+    shown = float(page.get_attribute("#sum-duration", "data-value") or "nan")
+    assert shown == pytest.approx(got, rel=1e-6)
     api = post_plan(server, body)
     assert api.status_code == 200, api.text
-    shown = float(page.get_attribute("#sum-duration", "data-value") or "nan")
-    assert shown == pytest.approx(api.json()["duration"], rel=1e-6)
+    assert api.json()["duration"] == pytest.approx(got, rel=1e-4)
 
     # a half-width draws a lane on every segment
     page.fill("#corridor", "0.4")
