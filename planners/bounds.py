@@ -13,7 +13,7 @@ import numpy as np
 
 from model.dynamics import FloatArray
 from planners.collocation import DEGREE, radau_points
-from planners.constraints import MOTOR_TORQUE, PATH_FAMILIES, POINT_FAMILIES, TORQUE_RATE
+from planners.constraints import MOTOR_TORQUE, POINT_FAMILIES, TORQUE_RATE
 from planners.guess import PathGuess
 from planners.problem import START_TOLERANCE, PlanProblem
 from planners.transcription import (
@@ -24,6 +24,8 @@ from planners.transcription import (
     NS,
     PATH_POINTS,
     Layout,
+    hull_families,
+    point_row_families,
 )
 
 #: the NLP imposes the point limits tightened by this fraction, so that the polynomials
@@ -145,7 +147,7 @@ def nlp_bounds(
 
     lo_cols: list[FloatArray] = []
     hi_cols: list[FloatArray] = []
-    for fam in (PATH_FAMILIES[f] for f in layout.families if f in PATH_FAMILIES):
+    for fam in point_row_families(layout.families):
         for lo_k, hi_k in fam.path_bounds(problem, layout, keep, use_corridor=use_corridor):
             if widen is not None and fam.widened:
                 # the first segment's limit rows untightened (docstring)
@@ -159,6 +161,16 @@ def nlp_bounds(
         path = layout.rows("path")
         lbg[path] = np.tile(lo, (1, PATH_POINTS))
         ubg[path] = np.tile(hi, (1, PATH_POINTS))
+    # hull rows: each column's interior control points within that column's simple bounds
+    hull = layout.rows("hull")
+    col = 0
+    for fam in hull_families(layout.families):
+        lo_h, hi_h = fam.nlp_bounds(problem, keep, torque_scale)
+        factor = widen if widen is not None and fam.widened else np.ones(layout.n_intervals)
+        width = fam.hull_rows()
+        lbg[hull[:, col : col + width]] = (lo_h * factor)[:, None]
+        ubg[hull[:, col : col + width]] = (hi_h * factor)[:, None]
+        col += width
     # mesh rows: H_MIN <= h / (phi d) <= H_MAX
     mesh = layout.rows("mesh")
     lbg[mesh], ubg[mesh] = H_MIN_FRACTION, H_MAX_FRACTION

@@ -102,6 +102,11 @@ class Family:
         """Its rows of g at each path point (0: none, or it is a simple bound on w)."""
         return 0
 
+    def hull_rows(self) -> int:
+        """Its rows of g per interval that bound a column's cubic between the points (0:
+        none; see :class:`PointFamily`)."""
+        return 0
+
     def active(self, problem: PlanProblem, *, use_corridor: bool = True) -> bool:
         """Whether ``problem`` needs its rows of g (a family with path rows): its limit is
         given."""
@@ -133,6 +138,19 @@ class PointFamily(Family):
     drivers: ClassVar[tuple[str, ...]]
     #: the columns of z it bounds as simple bounds on w (empty: rows of g)
     z_columns: ClassVar[tuple[int, ...]] = ()
+    #: whether the NLP bounds its rows on every interval by their Bernstein coefficients
+    #: (rows of g per interval, :func:`planners.transcription.bernstein_matrix`) instead of
+    #: at points: on a mesh interval each row is a polynomial of degree ``degree`` in tau
+    #: (the states cubic, the torques linear), which lies within the hull of its
+    #: coefficients, so bounded coefficients bound it at every instant, where bounded
+    #: points let it pass the limit between them. A family bounding a column of z keeps its
+    #: simple bounds (the end coefficients) and adds the interior ones.
+    hull: ClassVar[bool] = False
+    #: the degree in tau of its rows on an interval (for the hull)
+    degree: ClassVar[int] = 3
+    #: the equal pieces of an interval whose coefficients the hull bounds: the hull of a
+    #: piece of length 1/P lies about P^2 times closer to the polynomial
+    hull_pieces: ClassVar[int] = 1
     #: its rows' place in :func:`limit_function` (set by the registry)
     columns: slice
 
@@ -141,7 +159,19 @@ class PointFamily(Family):
         raise NotImplementedError
 
     def path_rows_per_point(self) -> int:
-        return 0 if self.z_columns else len(self.rows)
+        return 0 if self.z_columns or self.hull else len(self.rows)
+
+    def hull_rows(self) -> int:
+        """Its hull rows per interval (see ``hull``): on each of the interval's
+        ``hull_pieces`` equal pieces the coefficients beta_1..beta_m of each row (beta_0 is
+        the previous piece's beta_m, the same point), m = ``degree``; a family of simple
+        bounds leaves out the interval's end value (a simple bound)."""
+        if not self.hull:
+            return 0
+        per_row = self.hull_pieces * self.degree
+        if self.z_columns:
+            return (per_row - 1) * len(self.z_columns)
+        return per_row * len(self.rows)
 
     def nlp_bounds(
         self, problem: PlanProblem, keep: float, torque_scale: float = 1.0
@@ -240,23 +270,46 @@ class Speed(PointFamily):
 
 
 class AngularSpeed(PointFamily):
-    """Yaw rate  |omega| <= omega_max  [rad/s]: a simple bound on omega at every point."""
+    """Yaw rate  |omega| <= omega_max  [rad/s] at every instant.
+
+    A simple bound on omega at every collocation point and, on each mesh interval, two rows
+    of g on the interior Bernstein coefficients beta_1, beta_2 of omega's cubic
+    (:func:`planners.transcription.bernstein_matrix`, linear in the interval's values of
+    omega):
+
+        omega(tau) = sum_k beta_k b_k(tau),   b_k >= 0,  sum_k b_k = 1   (tau in [0, 1]),
+
+    so |beta_k| <= omega_max for k = 0..3 (beta_0, beta_3 the end values, held by the
+    simple bounds) gives |omega(tau)| <= omega_max on the whole interval. A turn shorter
+    than an interval drives omega to a peak between the points, where the collocation
+    points alone let it pass the limit by up to 10 % (general routes, bench/README.md) and
+    the mesh had to be refined 2-3 times about it. The hull is conservative at a peak
+    inside one interval: for omega = w - a (tau - 1/2)^2 it is a / 12 above the peak
+    (a third of the drop to the interval's ends), which costs 0.05-0.15 % of the duration
+    on those routes and vanishes as the mesh refines."""
 
     name = limit = "angular_speed"
     rows = ("angular_speed",)
     drivers = ("omega",)
     z_columns = (4,)
+    hull = True
 
     def values(self, pt: Point) -> list[Any]:
         return [pt.omega]
 
 
 class MotorSpeed(PointFamily):
-    """Motor speed  |omega_m,i| = |n (V -+ l omega) / r| <= W  [rad/s] (rows of g)."""
+    """Motor speed  |omega_m,i| = |n (V -+ l omega) / r| <= W  [rad/s] at every instant.
+
+    omega_m,i is linear in the state, a cubic in tau on each interval; the NLP bounds its
+    Bernstein coefficients beta_1..beta_3 (rows of g, linear; beta_0 is the previous
+    interval's beta_3) by W, which bounds the cubic on the whole interval (the hull
+    property, :class:`AngularSpeed`)."""
 
     name = limit = "motor_speed"
     rows = ("motor_speed_left", "motor_speed_right")
     drivers = ("v", "v")
+    hull = True
 
     def values(self, pt: Point) -> list[Any]:
         return [pt.wm_l, pt.wm_r]
@@ -268,11 +321,23 @@ class MotorSpeed(PointFamily):
 
 
 class MotorPower(PointFamily):
-    """Mechanical motor power  |T_i omega_m,i| <= P  [W] (rows of g)."""
+    """Mechanical motor power  |T_i omega_m,i| <= P  [W] (rows of g at the path points).
+
+    On a mesh interval T_i is linear and omega_m,i cubic in tau, so the power is a quartic;
+    the NLP bounds it at the three Radau points and the midpoint, and the dense check
+    refines the mesh where it passes P between them (by up to 1.8 % on a first solve, where
+    a torque limit gives way to the power limit). Its hull (``hull``, ``degree = 4``: the
+    coefficients beta_k = sum_{a+c=k} C(1, a) C(3, c) / C(4, k) T_a W_c, bilinear in the
+    Bernstein coefficients T_a of T and W_c of omega_m) was tried and is left out: it
+    holds P at every instant with no refinement, but its plans came out 0.1-0.6 % longer on
+    random power-limited requests (a line T under the hyperbola P / omega_m leaves power
+    unused that the refinement's gain estimate does not always recover), against the
+    quality the point rows with refinement give (bench/README.md)."""
 
     name = limit = "motor_power"
     rows = ("power_left", "power_right")
     drivers = ("torque_left", "torque_right")
+    degree = 4
 
     def values(self, pt: Point) -> list[Any]:
         return [pt.T_L * pt.wm_l, pt.T_R * pt.wm_r]
@@ -405,9 +470,12 @@ for _fam in POINT_FAMILIES:
     _start += len(_fam.rows)
 del _start, _fam
 
-#: the optional families, which add rows of g at each path point when a problem needs them
+#: the optional families, which add rows of g when a problem needs them (at each path point,
+#: or per interval on the hull of a column's cubic)
 #: (:meth:`Family.active`), by name, in row order
-PATH_FAMILIES: dict[str, Family] = {f.name: f for f in REGISTRY if f.path_rows_per_point()}
+PATH_FAMILIES: dict[str, Family] = {
+    f.name: f for f in REGISTRY if f.path_rows_per_point() or f.hull_rows()
+}
 #: the families by the field of the limits bounding them
 BY_LIMIT: dict[str, Family] = {f.limit: f for f in REGISTRY if f.limit is not None}
 

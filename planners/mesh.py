@@ -7,10 +7,11 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from model.dynamics import FloatArray
-from planners.constraints import PATH_FAMILIES
+from model.dynamics import NP, FloatArray
+from planners.collocation import DEGREE, interpolation_matrix
+from planners.constraints import NZ, PATH_FAMILIES, limit_columns
 from planners.problem import PlanProblem
-from planners.transcription import H_MIN_FRACTION, Layout
+from planners.transcription import H_MIN_FRACTION, NS, Layout, hull_families
 
 MIN_INTERVALS = 4
 MAX_INITIAL_INTERVALS = 64
@@ -108,7 +109,13 @@ def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
     )
 
 
-def mesh_gains(layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray) -> FloatArray:
+def mesh_gains(
+    layout: Layout,
+    lam_g: FloatArray,
+    w: FloatArray,
+    q: FloatArray,
+    ubg: FloatArray | None = None,
+) -> FloatArray:
     """Per segment, the objective gain predicted from halving its shortest allowed intervals.
 
     The moving mesh keeps h_j / (phi_j tau_k) >= H_MIN (the mesh row). Where that bound is
@@ -128,7 +135,9 @@ def mesh_gains(layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray) 
     stretches; for minimum energy, torques that change fastest near the ends. ``lam_g`` are
     CasADi's constraint multipliers (negative for an active lower bound), ``w`` the decision
     vector, ``q`` the parameter vector of the solve (the estimate is that of IPOPT's
-    objective, whose time or energy weight is 1). Shape (S,).
+    objective, whose time or energy weight is 1). With ``ubg`` (the solve's upper row
+    bounds) the gains of the intervals whose hull rows hold the plan back are added
+    (:func:`hull_gains`). Shape (S,).
     """
     lam = np.asarray(lam_g, dtype=float)[layout.rows("mesh")[:, 0]]  # < 0: the lower bound
     tau = layout.tau(w)
@@ -139,7 +148,66 @@ def mesh_gains(layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray) 
     scale = phi * tau_ref[seg]
     pull = 2.0 * w_mesh / layout.n_intervals * (h - phi * tau[seg]) / scale**2
     gain = (np.maximum(-lam, 0.0) + np.maximum(-pull, 0.0) * phi * tau[seg]) * H_MIN_FRACTION / 2
+    if ubg is not None:
+        gain = gain + hull_gains(layout, lam_g, w, q, ubg)
     return np.bincount(seg, weights=gain, minlength=layout.n_segments).astype(float)
+
+
+#: tau points per hull piece where :func:`hull_gains` samples a row's polynomial
+HULL_SAMPLES = 17
+
+
+def hull_gains(
+    layout: Layout, lam_g: FloatArray, w: FloatArray, q: FloatArray, ubg: FloatArray
+) -> FloatArray:
+    """Per interval (N,), the objective gain predicted from halving it where a family's
+    hull rows hold the solution back (:class:`planners.constraints.PointFamily`, ``hull``).
+
+    A hull row bounds a Bernstein coefficient beta_k of a row's polynomial p(tau) on a
+    piece of the interval; where it is active (multiplier lambda_k) the polynomial itself
+    keeps a slack to the bound B that the plan cannot use: the hull's gap and the curve's
+    (a power limit's T = P / omega_m is a hyperbola, the collocation's T a line). Halving
+    the interval shrinks both about fourfold (they are second order in its length), so the
+    bound is predicted to relax by 3/4 of the mean slack B - |p| over the piece:
+
+        G_j = sum_k |lambda_k| (3/4) mean_piece(B - |p(tau)|),
+
+    B read off the row's bounds, p sampled at HULL_SAMPLES points of each piece."""
+    families = hull_families(layout.families)
+    N = layout.n_intervals
+    out = np.zeros(N)
+    if not families:
+        return out
+    hull = layout.rows("hull")
+    lam = np.abs(np.asarray(lam_g, dtype=float)[hull])  # (N, n_hull)
+    if not np.any(lam > 0.0):
+        return out
+    bound = np.abs(np.asarray(ubg, dtype=float)[hull])
+    Z, _, _ = layout.unpack(w)
+    values = limit_columns(tuple(float(v) for v in np.asarray(q).reshape(-1)[:NP]))
+    corners = DEGREE * np.arange(N)[:, None] + np.arange(DEGREE + 1)[None, :]
+    states = Z[corners, :]  # (N, 4, 7): the interval's four points
+    col = 0
+    for fam in families:
+        P, m = fam.hull_pieces, fam.degree
+        t = (np.arange(P)[:, None] + np.linspace(0.0, 1.0, HULL_SAMPLES)[None, :]) / P
+        A = interpolation_matrix(t.reshape(-1))  # (P K, 4)
+        s = np.einsum("kr,nrc->nkc", A, states[:, :, :NS])
+        tt = t.reshape(-1)[None, :, None]
+        T = (1.0 - tt) * states[:, :1, NS:] + tt * states[:, -1:, NS:]
+        z = np.concatenate([s, T], axis=2).reshape(-1, NZ)
+        (rows,) = values(z.T)
+        # |p| per row, interval, piece and sample
+        mag = np.abs(np.asarray(rows)[fam.columns, :]).reshape(-1, N, P, HULL_SAMPLES)
+        mean = mag.mean(axis=3)  # (rows, N, P)
+        for r in range(mean.shape[0]):
+            for piece in range(P):
+                n_k = m - 1 if (fam.z_columns and piece == P - 1) else m
+                idx = slice(col, col + n_k)
+                slack = np.maximum(bound[:, idx] - mean[r, :, piece : piece + 1], 0.0)
+                out += 0.75 * np.sum(lam[:, idx] * np.where(np.isfinite(slack), slack, 0.0), 1)
+                col += n_k
+    return out
 
 
 def mesh_limited_segments(gains: ArrayLike, objective: float) -> set[int]:

@@ -215,7 +215,7 @@ def solve_span(
         out.dense, out.bad = dense_check(sub, sol, grid)
         out.bad |= inconsistent_segments(sub, sol, grid)
         if run.lam_g is not None:
-            out.gains = mesh_gains(layout, run.lam_g, run.w, q)
+            out.gains = mesh_gains(layout, run.lam_g, run.w, q, b.ubg)
     return out
 
 

@@ -46,15 +46,17 @@ w_mesh / N, then per interval (phi_j, tau_ref,k, a_j, b_j, W_k [2], W_k+1 [2]))`
 
 Rows of interval j, in order (:data:`ROW_KINDS`): collocation defects (5 x 3, = 0); at its
 three Radau points and at its midpoint (tau = 1/2, where a product such as T omega_m of a
-linear T and a cubic omega_m is least watched by the points) the rows of the active
-families of :data:`planners.constraints.PATH_FAMILIES` (the limits imposed as rows of g
-whose limit is given and, with a corridor, the two corridor offsets of its segment), in
-the registry's order; the mesh-ratio row H_MIN <= h_j / (phi_j d_j) <= H_MAX; the two
-torque-rate rows; the bookkeeping rows (= 0). Each limit that bounds a quantity from both
-sides is one ranged row, not two one-sided ones: IPOPT's KKT system carries a row and a
-slack for each inequality row, so the two ranged kinds are 6 of its 49 dimensions per
-interval fewer than the four linear rate rows and two linear mesh rows before them (9 % less
-time per iteration on new warehouse routes, bench/README.md).
+linear T and a cubic omega_m is least watched by the points) the rows of the active families
+of :data:`planners.constraints.PATH_FAMILIES` (the limits imposed as rows of g whose limit
+is given and, with a corridor, the two corridor offsets of its segment), in the registry's
+order; for a family that bounds a state column of z by its hull
+(:class:`planners.constraints.AngularSpeed`), the interior Bernstein control points of that
+column's cubic (:func:`bernstein_matrix`, two linear rows); the mesh-ratio row H_MIN <= h_j /
+(phi_j d_j) <= H_MAX; the two torque-rate rows; the bookkeeping rows (= 0). Each limit that
+bounds a quantity from both sides is one ranged row, not two one-sided ones: IPOPT's KKT
+system carries a row and a slack for each inequality row, so the two ranged kinds are 6 of
+its 49 dimensions per interval fewer than the four linear rate rows and two linear mesh rows
+before them (9 % less time per iteration on new warehouse routes, bench/README.md).
 The start point is not an interval's Radau point; its state is fixed by bounds.
 
 Objective:  w_time sum h_j + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
@@ -73,6 +75,7 @@ counts its pull.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -94,7 +97,14 @@ from planners.collocation import (
     quadrature_weights,
     radau_points,
 )
-from planners.constraints import NZ, PATH_FAMILIES, TORQUE_RATE, limit_function
+from planners.constraints import (
+    NZ,
+    PATH_FAMILIES,
+    TORQUE_RATE,
+    Family,
+    PointFamily,
+    limit_function,
+)
 
 NU = 2  #: torques per point (T_L, T_R)
 NS = NZ - NU  #: vehicle states per point (x, y, psi, V, omega)
@@ -171,18 +181,31 @@ def rows_per_point(families: tuple[str, ...]) -> int:
     return sum(PATH_FAMILIES[f].path_rows_per_point() for f in families if f in PATH_FAMILIES)
 
 
+def point_row_families(families: tuple[str, ...]) -> list[Family]:
+    """The active ``families`` with rows of g at each path point, in order."""
+    out = [PATH_FAMILIES[f] for f in families if f in PATH_FAMILIES]
+    return [f for f in out if f.path_rows_per_point()]
+
+
+def hull_families(families: tuple[str, ...]) -> list[PointFamily]:
+    """The active ``families`` that bound their columns' cubics by their hulls, in order."""
+    out = [PATH_FAMILIES[f] for f in families if f in PATH_FAMILIES]
+    return [f for f in out if isinstance(f, PointFamily) and f.hull_rows()]
+
+
 def interval_row_counts(families: tuple[str, ...]) -> dict[str, int]:
     """Rows of one interval by kind, in their order."""
     return {
         "defects": N_DEFECTS,
         "path": PATH_POINTS * rows_per_point(families),
+        "hull": sum(f.hull_rows() for f in hull_families(families)),
         "mesh": N_MESH_ROWS,
         "rate": N_RATE_ROWS,
         "link": shape_of(families).links,
     }
 
 
-ROW_KINDS: tuple[str, ...] = ("defects", "path", "mesh", "rate", "link")
+ROW_KINDS: tuple[str, ...] = ("defects", "path", "hull", "mesh", "rate", "link")
 
 
 @dataclass(frozen=True)
@@ -514,6 +537,26 @@ def interval_library(families: tuple[str, ...]) -> Path | None:
     return library(NATIVE_NAME, interval_sx_functions(families).functions())
 
 
+@cache
+def bernstein_matrix(degree: int) -> np.ndarray:
+    """M (m + 1, m + 1), m = ``degree``, with beta = M v: the Bernstein coefficients
+    beta_k of the polynomial of degree m in tau whose values at tau_i = i / m are v_i.
+
+    The polynomial is sum_k beta_k b_k(tau), b_k = C(m, k) tau^k (1 - tau)^(m - k) >= 0
+    with sum_k b_k = 1 on [0, 1], so it lies between min_k beta_k and max_k beta_k there
+    (the convex hull property); beta_0 = v_0 and beta_m = v_m are its end values. M is the
+    inverse of A[i, k] = b_k(tau_i)."""
+    tau = np.linspace(0.0, 1.0, degree + 1)
+    A = np.array(
+        [
+            [math.comb(degree, k) * t**k * (1 - t) ** (degree - k) for k in range(degree + 1)]
+            for t in tau
+        ]
+    )
+    out: np.ndarray = np.linalg.inv(A)
+    return out
+
+
 def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
     """:func:`interval_functions` as CasADi SX functions (interpreted)."""
     sh = shape_of(families)
@@ -543,7 +586,7 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
         defects.append(poly_d - h * f_motor(S[i], T_at[i], p))
         energy += B[i - 1] * h * ca.sumsqr(T_at[i])
     limits = limit_function()
-    active = [PATH_FAMILIES[fam] for fam in families if fam in PATH_FAMILIES]
+    active = point_row_families(families)
     Z = [ca.vertcat(S[r], T_at[r]) for r in range(DEGREE + 1)]
     mid = interpolation_matrix(np.array([0.5]))[0]
     zm = sum(mid[r] * Z[r] for r in range(DEGREE + 1))
@@ -551,13 +594,37 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
     for z in (*Z[1:], zm):
         lv = limits(z, p)
         path += [fam.path_rows(z, lv, w0, w1) for fam in active]
+    hull = []
+    for fam in hull_families(families):
+        # on each piece [q / P, (q + 1) / P] the rows at its points tau_i = (q + i / m) / P
+        # (states on their cubic, torques on their line), mapped to their Bernstein
+        # coefficients on the piece (bernstein_matrix); the shared ends counted once
+        m, P = fam.degree, fam.hull_pieces
+        M = bernstein_matrix(m)
+        width = fam.columns.stop - fam.columns.start
+        coefficients: list[list[Any]] = [[] for _ in range(width)]
+        for q in range(P):
+            t = (q + np.linspace(0.0, 1.0, m + 1)) / P
+            at = interpolation_matrix(t)
+            rows_at = []
+            for i in range(m + 1):
+                s_i = sum(float(at[i, r]) * S[r] for r in range(DEGREE + 1))
+                z_i = ca.vertcat(s_i, (1.0 - t[i]) * T_prev + t[i] * T_next)
+                rows_at.append(limits(z_i, p)[fam.columns.start : fam.columns.stop])
+            last = m if (fam.z_columns and q == P - 1) else m + 1
+            for r in range(width):
+                coefficients[r] += [
+                    sum(float(M[k, i]) * rows_at[i][r] for i in range(m + 1))
+                    for k in range(1, last)
+                ]
+        hull += [c for row in coefficients for c in row]
     mesh = h / (phi * d_j)  # in [H_MIN, H_MAX] (module docstring)
     rate_rows = TORQUE_RATE.interval_rows(T_prev, T_next, h, rate)
     links = [c_j - a * c_prev - h, d_j - b * d_next - (1 - b) * c_j]
     if sh.timed:
         links.append(v[o + _B_E] - v[NS + NU + 1] - h)  # e_j = e_j-1 + h_j
     link = ca.vertcat(*links)
-    g = ca.vertcat(*defects, *path, mesh, rate_rows, link)
+    g = ca.vertcat(*defects, *path, *hull, mesh, rate_rows, link)
     f = (
         w_time * h
         + w_energy * energy / T_scale**2

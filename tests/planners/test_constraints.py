@@ -33,6 +33,7 @@ def test_rows_and_families_keep_their_order() -> None:
         ("lateral_acceleration", "lateral_acceleration"),
     )
     assert tuple(PATH_FAMILIES) == (
+        "angular_speed",
         "motor_speed",
         "motor_power",
         "lateral_acceleration",

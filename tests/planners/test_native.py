@@ -111,7 +111,7 @@ def test_an_unwritable_directory_falls_back(
 def test_build_all_compiles_every_family_set(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """What the image build runs: 2^4 subsets of the path families x (free, fixed duration)."""
+    """What the image build runs: 2^5 subsets of the path families x (free, fixed duration)."""
     monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))  # restored after build_all's
     monkeypatch.setenv("PLANNER_NATIVE", "auto")
     paths = build_all(tmp_path / "lib")
