@@ -148,9 +148,6 @@ class PointFamily(Family):
     hull: ClassVar[bool] = False
     #: the degree in tau of its rows on an interval (for the hull)
     degree: ClassVar[int] = 3
-    #: the equal pieces of an interval whose coefficients the hull bounds: the hull of a
-    #: piece of length 1/P lies about P^2 times closer to the polynomial
-    hull_pieces: ClassVar[int] = 1
     #: its rows' place in :func:`limit_function` (set by the registry)
     columns: slice
 
@@ -162,16 +159,15 @@ class PointFamily(Family):
         return 0 if self.z_columns or self.hull else len(self.rows)
 
     def hull_rows(self) -> int:
-        """Its hull rows per interval (see ``hull``): on each of the interval's
-        ``hull_pieces`` equal pieces the coefficients beta_1..beta_m of each row (beta_0 is
-        the previous piece's beta_m, the same point), m = ``degree``; a family of simple
-        bounds leaves out the interval's end value (a simple bound)."""
+        """Its hull rows per interval (see ``hull``): the coefficients beta_1..beta_m of
+        each row, m = ``degree`` (beta_0 is the previous interval's beta_m, the same point);
+        a family of simple bounds leaves out the interval's end value beta_m (a simple
+        bound)."""
         if not self.hull:
             return 0
-        per_row = self.hull_pieces * self.degree
         if self.z_columns:
-            return (per_row - 1) * len(self.z_columns)
-        return per_row * len(self.rows)
+            return (self.degree - 1) * len(self.z_columns)
+        return self.degree * len(self.rows)
 
     def nlp_bounds(
         self, problem: PlanProblem, keep: float, torque_scale: float = 1.0
@@ -326,7 +322,7 @@ class MotorPower(PointFamily):
     On a mesh interval T_i is linear and omega_m,i cubic in tau, so the power is a quartic;
     the NLP bounds it at the three Radau points and the midpoint, and the dense check
     refines the mesh where it passes P between them (by up to 1.8 % on a first solve, where
-    a torque limit gives way to the power limit). Its hull (``hull``, ``degree = 4``: the
+    a torque limit gives way to the power limit). Its hull (``hull``, of degree 4: the
     coefficients beta_k = sum_{a+c=k} C(1, a) C(3, c) / C(4, k) T_a W_c, bilinear in the
     Bernstein coefficients T_a of T and W_c of omega_m) was tried and is left out: it
     holds P at every instant with no refinement, but its plans came out 0.1-0.6 % longer on
@@ -337,7 +333,6 @@ class MotorPower(PointFamily):
     name = limit = "motor_power"
     rows = ("power_left", "power_right")
     drivers = ("torque_left", "torque_right")
-    degree = 4
 
     def values(self, pt: Point) -> list[Any]:
         return [pt.T_L * pt.wm_l, pt.T_R * pt.wm_r]

@@ -8,10 +8,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from model.dynamics import NP, FloatArray
-from planners.collocation import DEGREE, interpolation_matrix
-from planners.constraints import NZ, PATH_FAMILIES, limit_columns
+from planners.constraints import PATH_FAMILIES, limit_columns
 from planners.problem import PlanProblem
-from planners.transcription import H_MIN_FRACTION, NS, Layout, hull_families
+from planners.sampling import Solution
+from planners.transcription import H_MIN_FRACTION, Layout, hull_families
 
 MIN_INTERVALS = 4
 MAX_INITIAL_INTERVALS = 64
@@ -153,7 +153,7 @@ def mesh_gains(
     return np.bincount(seg, weights=gain, minlength=layout.n_segments).astype(float)
 
 
-#: tau points per hull piece where :func:`hull_gains` samples a row's polynomial
+#: tau points per interval where :func:`hull_gains` samples a row's polynomial
 HULL_SAMPLES = 17
 
 
@@ -164,15 +164,16 @@ def hull_gains(
     hull rows hold the solution back (:class:`planners.constraints.PointFamily`, ``hull``).
 
     A hull row bounds a Bernstein coefficient beta_k of a row's polynomial p(tau) on a
-    piece of the interval; where it is active (multiplier lambda_k) the polynomial itself
-    keeps a slack to the bound B that the plan cannot use: the hull's gap and the curve's
-    (a power limit's T = P / omega_m is a hyperbola, the collocation's T a line). Halving
-    the interval shrinks both about fourfold (they are second order in its length), so the
-    bound is predicted to relax by 3/4 of the mean slack B - |p| over the piece:
+    mesh interval; where it is active (multiplier lambda_k) the polynomial itself
+    keeps a slack to the bound B that the plan cannot use, the gap between the hull and
+    the curve. Halving the interval shrinks it about fourfold (it is second order in the
+    interval's length), so the
+    bound is predicted to relax by 3/4 of the mean slack B - |p| over the interval:
 
-        G_j = sum_k |lambda_k| (3/4) mean_piece(B - |p(tau)|),
+        G_j = sum_k |lambda_k| (3/4) mean_j(B - |p(tau)|),
 
-    B read off the row's bounds, p sampled at HULL_SAMPLES points of each piece."""
+    B read off the row's bounds, p sampled at HULL_SAMPLES points of the interval
+    (:meth:`planners.sampling.Solution.evaluate`)."""
     families = hull_families(layout.families)
     N = layout.n_intervals
     out = np.zeros(N)
@@ -183,30 +184,21 @@ def hull_gains(
     if not np.any(lam > 0.0):
         return out
     bound = np.abs(np.asarray(ubg, dtype=float)[hull])
-    Z, _, _ = layout.unpack(w)
+    sol = Solution.from_w(layout, w)
+    tau = np.linspace(0.0, 1.0, HULL_SAMPLES)
+    z, _ = sol.evaluate((sol.t_start[:, None] + sol.h[:, None] * tau[None, :]).ravel())
     values = limit_columns(tuple(float(v) for v in np.asarray(q).reshape(-1)[:NP]))
-    corners = DEGREE * np.arange(N)[:, None] + np.arange(DEGREE + 1)[None, :]
-    states = Z[corners, :]  # (N, 4, 7): the interval's four points
+    (rows,) = values(z.T)
+    # mean |p| over each interval, per row of limit_function: (rows, N)
+    mean = np.abs(np.asarray(rows)).reshape(-1, N, HULL_SAMPLES).mean(axis=2)
     col = 0
     for fam in families:
-        P, m = fam.hull_pieces, fam.degree
-        t = (np.arange(P)[:, None] + np.linspace(0.0, 1.0, HULL_SAMPLES)[None, :]) / P
-        A = interpolation_matrix(t.reshape(-1))  # (P K, 4)
-        s = np.einsum("kr,nrc->nkc", A, states[:, :, :NS])
-        tt = t.reshape(-1)[None, :, None]
-        T = (1.0 - tt) * states[:, :1, NS:] + tt * states[:, -1:, NS:]
-        z = np.concatenate([s, T], axis=2).reshape(-1, NZ)
-        (rows,) = values(z.T)
-        # |p| per row, interval, piece and sample
-        mag = np.abs(np.asarray(rows)[fam.columns, :]).reshape(-1, N, P, HULL_SAMPLES)
-        mean = mag.mean(axis=3)  # (rows, N, P)
-        for r in range(mean.shape[0]):
-            for piece in range(P):
-                n_k = m - 1 if (fam.z_columns and piece == P - 1) else m
-                idx = slice(col, col + n_k)
-                slack = np.maximum(bound[:, idx] - mean[r, :, piece : piece + 1], 0.0)
-                out += 0.75 * np.sum(lam[:, idx] * np.where(np.isfinite(slack), slack, 0.0), 1)
-                col += n_k
+        per_row = fam.hull_rows() // (fam.columns.stop - fam.columns.start)
+        for r in range(fam.columns.start, fam.columns.stop):
+            idx = slice(col, col + per_row)
+            slack = np.maximum(bound[:, idx] - mean[r][:, None], 0.0)
+            out += 0.75 * np.sum(lam[:, idx] * np.where(np.isfinite(slack), slack, 0.0), 1)
+            col += per_row
     return out
 
 

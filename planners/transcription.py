@@ -596,28 +596,22 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
         path += [fam.path_rows(z, lv, w0, w1) for fam in active]
     hull = []
     for fam in hull_families(families):
-        # on each piece [q / P, (q + 1) / P] the rows at its points tau_i = (q + i / m) / P
-        # (states on their cubic, torques on their line), mapped to their Bernstein
-        # coefficients on the piece (bernstein_matrix); the shared ends counted once
-        m, P = fam.degree, fam.hull_pieces
+        # the rows at tau_i = i / m (z on the interval's polynomial, as at the midpoint),
+        # mapped to their Bernstein coefficients beta_1 .. (bernstein_matrix): beta_0 is the
+        # previous interval's last, and a family of simple bounds holds beta_m already
+        m = fam.degree
         M = bernstein_matrix(m)
-        width = fam.columns.stop - fam.columns.start
-        coefficients: list[list[Any]] = [[] for _ in range(width)]
-        for q in range(P):
-            t = (q + np.linspace(0.0, 1.0, m + 1)) / P
-            at = interpolation_matrix(t)
-            rows_at = []
-            for i in range(m + 1):
-                s_i = sum(float(at[i, r]) * S[r] for r in range(DEGREE + 1))
-                z_i = ca.vertcat(s_i, (1.0 - t[i]) * T_prev + t[i] * T_next)
-                rows_at.append(limits(z_i, p)[fam.columns.start : fam.columns.stop])
-            last = m if (fam.z_columns and q == P - 1) else m + 1
-            for r in range(width):
-                coefficients[r] += [
-                    sum(float(M[k, i]) * rows_at[i][r] for i in range(m + 1))
-                    for k in range(1, last)
-                ]
-        hull += [c for row in coefficients for c in row]
+        at = interpolation_matrix(np.linspace(0.0, 1.0, m + 1))
+        rows_at = [
+            limits(sum(float(at[i, r]) * Z[r] for r in range(DEGREE + 1)), p)[fam.columns]
+            for i in range(m + 1)
+        ]
+        last = m if fam.z_columns else m + 1
+        hull += [
+            sum(float(M[k, i]) * rows_at[i][r] for i in range(m + 1))
+            for r in range(fam.columns.stop - fam.columns.start)
+            for k in range(1, last)
+        ]
     mesh = h / (phi * d_j)  # in [H_MIN, H_MAX] (module docstring)
     rate_rows = TORQUE_RATE.interval_rows(T_prev, T_next, h, rate)
     links = [c_j - a * c_prev - h, d_j - b * d_next - (1 - b) * c_j]

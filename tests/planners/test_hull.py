@@ -89,9 +89,9 @@ def _row_polynomials(layout: Layout, w: np.ndarray, fam: PointFamily, t: np.ndar
 
 def test_hull_rows_bound_the_polynomials_between_the_points() -> None:
     """On a random decision vector, each hull row of g is a Bernstein coefficient of its
-    row's polynomial on its piece of the interval: the polynomial sampled densely lies
-    within the coefficients' range (with the piece's start value beta_0), the last
-    coefficient of a piece is its end value, and the rows' bounds are the limit tightened by
+    row's polynomial on its interval: the polynomial sampled densely lies
+    within the coefficients' range (with the interval's start value beta_0), the last
+    coefficient is its end value, and the rows' bounds are the limit tightened by
     the NLP's margin."""
     problem = PROBLEM.resolved()
     layout = Layout(INTERVALS, FAMILIES)
@@ -106,29 +106,28 @@ def test_hull_rows_bound_the_polynomials_between_the_points() -> None:
     hull = layout.rows("hull")
     rows = g[hull]  # (N, n_hull)
     col, spread = 0, 0.0
+    t = np.linspace(0.0, 1.0, 201)
     for fam in hull_families(FAMILIES):
-        m, P = fam.degree, fam.hull_pieces
+        m = fam.degree
         limit = getattr(problem.limits, str(fam.limit))
         n_rows = fam.columns.stop - fam.columns.start
         for r in range(n_rows):
-            for piece in range(P):
-                n_k = m - 1 if (fam.z_columns and piece == P - 1) else m
-                beta = rows[:, col : col + n_k]
-                t = (piece + np.linspace(0.0, 1.0, 201)) / P
-                p = _row_polynomials(layout, w, fam, t)[r]  # (N, K)
-                lo = np.minimum(beta.min(axis=1), p[:, 0])
-                hi = np.maximum(beta.max(axis=1), p[:, 0])
-                if n_k == m:
-                    np.testing.assert_allclose(beta[:, -1], p[:, -1], rtol=1e-10, atol=1e-10)
-                else:  # the interval's end value is a simple bound, not a row
-                    lo, hi = np.minimum(lo, p[:, -1]), np.maximum(hi, p[:, -1])
-                assert np.all(p.max(axis=1) <= hi + 1e-9)
-                assert np.all(p.min(axis=1) >= lo - 1e-9)
-                spread = max(spread, float(np.max(hi - p.max(axis=1))))
-                keep = limit * (1 - LIMIT_MARGIN)
-                np.testing.assert_allclose(b.ubg[hull[:, col : col + n_k]], keep, rtol=1e-15)
-                np.testing.assert_allclose(b.lbg[hull[:, col : col + n_k]], -keep, rtol=1e-15)
-                col += n_k
+            n_k = m - 1 if fam.z_columns else m
+            beta = rows[:, col : col + n_k]
+            p = _row_polynomials(layout, w, fam, t)[r]  # (N, K)
+            lo = np.minimum(beta.min(axis=1), p[:, 0])
+            hi = np.maximum(beta.max(axis=1), p[:, 0])
+            if n_k == m:
+                np.testing.assert_allclose(beta[:, -1], p[:, -1], rtol=1e-10, atol=1e-10)
+            else:  # the interval's end value is a simple bound, not a row
+                lo, hi = np.minimum(lo, p[:, -1]), np.maximum(hi, p[:, -1])
+            assert np.all(p.max(axis=1) <= hi + 1e-9)
+            assert np.all(p.min(axis=1) >= lo - 1e-9)
+            spread = max(spread, float(np.max(hi - p.max(axis=1))))
+            keep = limit * (1 - LIMIT_MARGIN)
+            np.testing.assert_allclose(b.ubg[hull[:, col : col + n_k]], keep, rtol=1e-15)
+            np.testing.assert_allclose(b.lbg[hull[:, col : col + n_k]], -keep, rtol=1e-15)
+            col += n_k
     assert col == hull.shape[1]
     assert spread > 1e-3  # the hull is not the polynomial's own range: the check bites
 
