@@ -10,7 +10,10 @@ Prints, for the 10 s example trajectory of the default robot and motor
    (steps x phases x 2 motors / time); target <= 0.5 s;
 3. the accuracy of the default step against a 10x finer one: RMS over all phases and both
    motors of the difference of the instantaneous phase currents sampled every 100 us,
-   relative to the peak phase current; target < 2 %.
+   relative to the peak phase current; target < 2 %;
+4. the same measure in the hardest steady case (one motor chopping continuously at 5 rad/s
+   and 0.6 N m for 0.1 s) at 1 us, 2 us and the default step against 0.1 us; target < 2 %
+   at the default step.
 
 Run: ``.venv/bin/python bench/srm_bench.py`` (``--quick`` skips the fine-step run).
 """
@@ -33,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 from model.params import default_robot
 from model.srm.drives import DriveResult, simulate_drives
 from model.srm.example import example_trajectory
+from model.srm.harness import constant_speed_run
 from model.srm.motor import DEFAULT_CONTROL_PERIOD, DEFAULT_STEP
 from model.srm.params import default_motor
 from model.srm.tables import drive_tables
@@ -86,6 +90,11 @@ def _run(step: float, output_period: float) -> DriveResult:
         output_period=output_period,
     )
 
+
+#: the hardest steady case of ``docs/srm.md``: continuous chopping at low speed, full torque
+HARD_SPEED = 5.0  # rad/s
+HARD_TORQUE = 0.6  # N m
+HARD_DURATION = 0.1  # s
 
 _ROBOT = default_robot()
 _MOTOR = default_motor()
@@ -174,6 +183,26 @@ def main() -> None:
         f"{float(np.sqrt(np.mean(dmean**2))) * 1e3:.1f} mA RMS, bucket mean torques by "
         f"<= {dt * 1e3:.1f} mN m)"
     )
+
+    # 4. the hardest steady case: continuous chopping at low speed
+    print(
+        f"  continuous chopping, {HARD_SPEED:.0f} rad/s, {HARD_TORQUE} N m, "
+        f"{HARD_DURATION:.1f} s, one motor (instantaneous currents every {period * 1e6:.0f} us):"
+    )
+    ref = constant_speed_run(
+        motor, HARD_SPEED, HARD_TORQUE, HARD_DURATION, step=1e-7, output_period=period
+    )
+    peak = float(np.max(ref.current_last))
+    for h in sorted({1e-6, 2e-6, DEFAULT_STEP}):
+        run = constant_speed_run(
+            motor, HARD_SPEED, HARD_TORQUE, HARD_DURATION, step=h, output_period=period
+        )
+        d = run.current_last - ref.current_last
+        rel = float(np.sqrt(np.mean(d**2))) / peak
+        print(
+            f"    step {h * 1e6:.2f} us against 0.10 us: RMS difference {100 * rel:.2f} % of the "
+            f"{peak:.2f} A peak{'  [target < 2 %]' if h == DEFAULT_STEP else ''}"
+        )
 
 
 if __name__ == "__main__":

@@ -43,13 +43,18 @@ re-timed reference, h the controller period, T_max the motor torque limit. Per p
    admissible scale at plan time tau' is
 
        sigma*(tau') = min(1, sqrt(beta T_max / (rho_c |c'(tau')| + rho_d |d'(tau')|))),
-       beta = 1 - g_m max(0, rho_c - 1, rho_d - 1),
+       beta = 1 - g_m max(0, rho_c - 1, rho_d - 1) - r,
 
    (c', d' the plan's modes with the gyroscopic correction; beta leaves the feedback a share
-   of the torque proportional to the model error). The target is the smallest sigma* over
-   the look-ahead [tau, tau + H] and sigma follows it as a first-order lag of time constant
-   T_s, its rate bounded; sigma stays 1 when the plant matches the model (rho = 1 and a
-   demand within the estimator's dead band) and the plan is followed exactly in time.
+   of the torque proportional to the model error, and at least the reserve r, 1 % of T_max
+   by default: a plan at the limit leaves the feedback nothing otherwise. With the SRM drives
+   in the loop, which deliver their command to about 0.3 %, staircase-tight, a plan at 99 %
+   of the limit, left the path by 60-120 mm for 2-3 of 11 initial rotor angles without it,
+   and stays within 0.05 mm for every angle with it, arriving 0.09 s after its clock
+   instead of 0.04 s). The target is the smallest sigma* over the look-ahead [tau, tau + H]
+   and sigma follows it as a first-order lag of time constant T_s, its rate bounded; sigma
+   stays 1 when the plant matches the model (rho = 1 and a demand within the estimator's
+   dead band) and the plan is followed exactly in time.
 
    *Path parameter* (the robot's projection). With the reference moving at taudot v along
    t_hat and its frame turning at taudot omega, the along-track error obeys exactly
@@ -238,7 +243,7 @@ class TrackingController:
         if np.all(rho <= 1.0) and not np.any(gyro):
             return 1.0
         excess = max(0.0, float(rho[0]) - 1.0, float(rho[1]) - 1.0)
-        beta = max(1.0 - opts.governor_margin_gain * excess, 0.5)
+        beta = max(1.0 - opts.governor_margin_gain * excess - opts.governor_reserve, 0.5)
         lo = int(np.searchsorted(ref.torque_t, self.tau, side="left"))
         hi = int(np.searchsorted(ref.torque_t, self.tau + opts.governor_lookahead, side="right"))
         lo = min(max(lo - 1, 0), ref.torque_t.size - 1)

@@ -103,9 +103,9 @@ class ControllerOptions(ControllerSettings):
     - adapt: estimate the plant's torque gain and gyroscopic coefficients online
       (:mod:`tracking.estimator`, forgetting time ``estimator_forget_time`` [s]) and use them
       in the feed-forward and the speed scale.
-    - governor_margin_gain g_m [-], governor_lookahead H [s], governor_scale_time T_s [s],
-      governor_scale_rate [1/s]: the speed scale sigma (torque headroom, look-ahead, lag and
-      rate bound).
+    - governor_margin_gain g_m [-], governor_reserve r [-], governor_lookahead H [s],
+      governor_scale_time T_s [s], governor_scale_rate [1/s]: the speed scale sigma (torque
+      headroom, look-ahead, lag and rate bound).
     """
 
     weights: Weights = Field(default_factory=Weights)
@@ -139,6 +139,11 @@ class ControllerOptions(ControllerSettings):
     )
     governor_margin_gain: Annotated[float, Field(ge=0.0, le=5.0, allow_inf_nan=False)] = Field(
         default=1.0, description="g_m: feedback torque share per unit of model error [-]"
+    )
+    governor_reserve: Annotated[float, Field(ge=0.0, le=0.5, allow_inf_nan=False)] = Field(
+        default=0.01,
+        description="r: share of T_max the speed scale keeps for the feedback whenever the "
+        "plant is seen to differ from the model [-]",
     )
     governor_lookahead: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)] = Field(
         default=1.0, description="H: look-ahead of the speed-scale target, plan time [s]"
@@ -229,7 +234,7 @@ class SimulationSettings(BaseModel):
     torque_loop: Literal["ideal", "srm"] = Field(
         default="ideal",
         description="ideal: the motors deliver the saturated command; srm: the switching-level "
-        "SRM drives (the plan_request's motor, else the default motor; 1 us step) are "
+        "SRM drives (the plan_request's motor, else the default motor; 2 us step) are "
         "co-simulated period by period and deliver their mean torque, about 0.2-0.3 s of "
         "computation per simulated second; the closed loop may then simulate at most the "
         "server's currents_max_duration (413 beyond)",
@@ -247,7 +252,7 @@ class SimulationOptions(SimulationSettings):
     white Gaussian noise on the measured x and y [m] (seeded by ``seed``); measurement_delay:
     the controller sees the state this long ago [s] (rounded to plant steps);
     torque_loop: ``ideal`` (the motor delivers the saturated command) or ``srm`` (the
-    switching-level drives of :mod:`model.srm`, 1 us step, co-simulated period by period:
+    switching-level drives of :mod:`model.srm`, 2 us step, co-simulated period by period:
     :class:`tracking.srm_loop.SrmTorqueLoop`); divergence_distance: the closed-loop run stops
     (and is flagged ``diverged``) when the position error exceeds it [m].
     """

@@ -1,7 +1,7 @@
 """The switching-level SRM drives in the tracking loop: :class:`SrmTorqueLoop`.
 
 A :class:`tracking.plant.TorqueLoop` whose motors are the two wheel drives of
-:mod:`model.srm` (asymmetric half-bridges, hysteresis current control, torque sharing, 1 us
+:mod:`model.srm` (asymmetric half-bridges, hysteresis current control, torque sharing, 2 us
 step), advanced controller period by controller period by
 :class:`model.srm.stepper.DriveStepper` with their phase flux linkages, currents, hysteresis
 modes and rotor angles carried from one period to the next.
@@ -95,10 +95,11 @@ class SrmTorqueLoop:
             motor speeds).
         motor: both wheels' motor and drive; the default profile
             (``model/data/default_motor.json``) when None.
-        step: the drives' simulation step [s] (1 us).
+        step: the drives' simulation step [s] (default 2 us).
         control_period: the drives' digital reference update period [s] (10 us).
 
-    The drives start de-energised at t = 0 with the rotors at their unaligned position, so one
+    The drives start de-energised at t = 0 with the rotors at ``initial_rotor_angle`` [rad]
+    (one value or (left, right); 0, the default, is phase A's unaligned position), so one
     instance serves one run: :meth:`deliver` must be called for consecutive periods
     [t0, t0 + h) starting at t0 = 0 (checked).
     """
@@ -112,10 +113,16 @@ class SrmTorqueLoop:
         *,
         step: float = DEFAULT_STEP,
         control_period: float = DEFAULT_CONTROL_PERIOD,
+        initial_rotor_angle: float | tuple[float, float] = 0.0,
     ) -> None:
         self.plant = plant
         self._pvec = plant.vector()
-        self.drive = DriveStepper(motor, step=step, control_period=control_period)
+        self.drive = DriveStepper(
+            motor,
+            step=step,
+            control_period=control_period,
+            initial_rotor_angle=initial_rotor_angle,
+        )
         self.motor = self.drive.motor
         self.stats = SrmLoopStats()
         #: the drives' output over the last period delivered (buckets of half a substep)

@@ -84,6 +84,7 @@ class ControllerOptionsOut(ResponseModel):
     adapt: bool = Field(description="online estimate of rho and the gyroscopic terms")
     estimator_forget_time: float = Field(description="T_forget of the estimator [s]")
     governor_margin_gain: float = Field(description="g_m [-]")
+    governor_reserve: float = Field(description="r: share of T_max kept for the feedback [-]")
     governor_lookahead: float = Field(description="H [s]")
     governor_scale_time: float = Field(description="T_s [s]")
     governor_scale_rate: float = Field(description="largest |d sigma / dt| [1/s]")
@@ -146,8 +147,9 @@ class PlanGains(ResponseModel):
        The schedule tau_s advances by h sigma and stays within ``schedule_lead`` of tau.
        The speed scale sigma (<= 1) follows the smallest admissible scale over the
        look-ahead H with a first-order lag T_s, its rate bounded; it stays 1 unless the
-       online estimate (``adapt``) finds the plant needs more torque than the model (without
-       ``adapt``, sigma = 1: the governor then only keeps tau at the robot's projection).
+       online estimate (``adapt``) finds the plant needs more torque than the model, and
+       then leaves the feedback at least ``governor_reserve`` of T_max (without ``adapt``,
+       sigma = 1: the governor then only keeps tau at the robot's projection).
     """
 
     period: float = Field(description="controller period h [s]")

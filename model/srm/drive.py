@@ -12,8 +12,13 @@ State per phase: the flux linkage psi_k (corrected eq. 11, saturation kept):
 
     dpsi_k/dt = U_k - R i_k,      i_k = i(theta_k, psi_k),   T_k = T(theta_k, i_k)
 
-integrated with a fixed step h (explicit in the small R i term; psi is advanced exactly for
-the piecewise-constant U). Current and torque come from the bilinear flux table of
+integrated with a fixed step h by the trapezoidal rule psi1 = psi0 + h (U - R (i0 + i1) / 2),
+second order in h (:func:`flux_step`: the end current of the explicit step, whose only
+error is in the small R i term, corrects it). Before, the explicit step psi1 = psi0 +
+h (U - R i0) made the chopping frequency first order in h, and that error dominated:
+against a 0.1 us step, continuous chopping at 5 rad/s and 0.6 N m differed by 2.1 % of the
+peak current at h = 2 us (0.6 % with R = 0); with the trapezoid 0.8-1.0 % (docs/srm.md).
+Current and torque come from the bilinear flux table of
 :mod:`model.srm.tables`. The rotor angle advances by h * omega(t + h/2) (exact for the
 piecewise-linear speed samples), theta_k = theta - k eps (mod tau_r).
 
@@ -370,6 +375,40 @@ bilinear = njit(cache=True)(_bilinear)
 bilinear_fastmath = njit(inline="always")(_bilinear)
 
 
+@kernel_part
+def flux_step(
+    motor: MotorConstants,
+    flux_current: np.ndarray,
+    x: float,
+    psi0: float,
+    i0: float,
+    u: float,
+    h: float,
+) -> tuple[float, float]:
+    """(psi1 [Wb], i1 [A]) of one step of h [s] of a phase at the mean voltage u [V] from
+    (psi0 [Wb], i0 [A]) at the table angle x, by the trapezoidal rule:
+
+        psi1* = psi0 + h (u - R i0),   i1 = i(x, psi1*)   (the explicit step)
+        psi1  = psi1* - h R (i1 - i0) / 2               (= psi0 + h (u - R (i0 + i1) / 2))
+
+    The correction is h R / (2 L_inc), about 1e-4 of the step, so i1 is kept from the
+    explicit step: it differs from i(x, psi1) by about 1e-4 of the step's current change,
+    enters the next step only through R i0, and that step's current is read from the table
+    at its own psi. Second order in h (the explicit step
+    alone is first order: its error in R int i dt sets the chopping frequency; docs/srm.md).
+    When psi1* <= 0 (the diodes block inside the step, which the caller handles) it returns
+    (psi1*, :func:`virtual_current`) uncorrected.
+    """
+    ps1 = psi0 + h * (u - motor.resistance * i0)
+    if ps1 <= 0.0:
+        return ps1, virtual_current(i0, psi0, ps1)
+    i1 = bilinear_fastmath(flux_current, x, ps1 * motor.psi_scale)
+    d_psi = -0.5 * h * motor.resistance * (i1 - i0)
+    if ps1 + d_psi > 0.0:
+        ps1 += d_psi
+    return ps1, i1
+
+
 @njit(cache=True)
 def interpolate(ts: np.ndarray, ys: np.ndarray, t: float, ptr: int) -> tuple[float, int]:
     """(y(t), ptr): linear interpolation of the samples (ts, ys) (K,) at t, ends held, with a
@@ -400,18 +439,19 @@ def locked_rotor_kernel(
     """Voltage step into one phase at a fixed phase angle [rad]; out_current[n] = i(n h) [A],
     n = 0..n_steps (shape (n_steps + 1,)).
 
-    Same flux-linkage update and table as the drive: psi += h (U - R i) (psi >= 0),
-    i = i(theta, psi) from the flux table.
+    The drive's own flux-linkage step :func:`flux_step` (inlined, compiled here without
+    floating-point liberties) and flux table; psi is held at 0 when the step would make it
+    negative (i = i(theta, 0)).
     """
     x = theta_phase * motor.theta_scale
     psi = 0.0
     i = 0.0
     out_current[0] = 0.0
     for n in range(n_steps):
-        psi = psi + h * (voltage - motor.resistance * i)
-        if psi < 0.0:
+        psi, i = flux_step(motor, flux_current, x, psi, i, voltage, h)
+        if psi <= 0.0:
             psi = 0.0
-        i = bilinear(flux_current, x, psi * motor.psi_scale)
+            i = bilinear(flux_current, x, 0.0)
         out_current[n + 1] = i
 
 
@@ -921,11 +961,7 @@ def motor_kernel(
             referenced = ph.current_reference > 0.0
             md, lv = start_level(ph)
             ueff = lv * vdc
-            ps1 = ps + h * (ueff - motor.resistance * i0)
-            if ps1 > 0.0:
-                i1 = bilinear_fastmath(flux_current, x, ps1 * motor.psi_scale)
-            else:
-                i1 = virtual_current(i0, ps, ps1)
+            ps1, i1 = flux_step(motor, flux_current, x, ps, i0, ueff, h)
             if referenced:
                 switched, threshold, md, lv_new = hysteresis_comparator(
                     md, lv, i1, ph, motor.current_limit
@@ -933,9 +969,7 @@ def motor_kernel(
                 if switched:
                     ueff = crossing_voltage(i0, i1, threshold, lv, lv_new, vdc)
                     lv = lv_new
-                    ps1 = ps + h * (ueff - motor.resistance * i0)
-                    if ps1 > 0.0:
-                        i1 = bilinear_fastmath(flux_current, x, ps1 * motor.psi_scale)
+                    ps1, i1 = flux_step(motor, flux_current, x, ps, i0, ueff, h)
             if ps1 <= 0.0:
                 ueff, ps1, md, lv = zero_crossing(ps, ps1, ueff, referenced, h, vdc)
                 i1 = (

@@ -143,7 +143,7 @@ def simulate_drives(
         motor_speed_left, motor_speed_right: (K,) motor speeds [rad/s] = gear ratio x wheel
             speed, wheel speeds (V -+ l omega) / r (see :func:`motor_speeds_from_states`).
         output_period: bucket length of the decimated outputs [s] (rounded to whole steps).
-        step: fixed simulation step [s] (default 1 us).
+        step: fixed simulation step [s] (default 2 us, ``DEFAULT_STEP``).
         control_period: period of the digital reference update (TSF + table) [s].
         include_voltages: also return the mean phase voltage per bucket.
         initial_rotor_angle: rotor angle at t_0 [rad], one value or (left, right); 0 puts

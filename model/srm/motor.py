@@ -45,7 +45,7 @@ from model.srm.tables import DriveTables, drive_tables, magnetics_of
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-DEFAULT_STEP = 1e-6  #: simulation step h [s] (justified in docs/srm.md)
+DEFAULT_STEP = 2e-6  #: simulation step h [s] (justified in docs/srm.md)
 DEFAULT_CONTROL_PERIOD = 10e-6  #: period of the digital reference update (100 kHz) [s]
 DEFAULT_OUTPUT_PERIOD = 1e-3  #: default output bucket [s]
 MAX_STEPS = 400_000_000  #: refuse runs longer than this many steps per motor

@@ -10,7 +10,7 @@ the robot (left = 0, right = 1), both with the same motor (the default profile
 carried :class:`model.srm.motor.DriveState` of each motor.
 
 Each :meth:`DriveStepper.advance` covers [t, t + duration) in whole steps of h (default
-1 us; the kernel's step times are origin + n h with the integer step count n carried, so a
+2 us; the kernel's step times are origin + n h with the integer step count n carried, so a
 run cut into pieces gives the same result as one run, bit for bit when the pieces end on
 bucket boundaries). Inputs per call:
 
@@ -109,7 +109,7 @@ class DriveStepper:
 
     Args:
         motor: the motor and drive of both wheels; the default profile when None.
-        step: simulation step h [s] (default 1 us, see ``docs/srm.md``).
+        step: simulation step h [s] (default 2 us, see ``docs/srm.md``).
         control_period: period of the digital reference update [s] (default 10 us).
         output_period: default bucket length of :meth:`advance` [s] (rounded to whole steps).
         initial_rotor_angle: rotor angles at the start [rad], one value or (left, right);

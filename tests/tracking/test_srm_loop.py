@@ -1,7 +1,7 @@
 """The tracking bounds with the SRM drives in the loop: they hold within a factor 2.
 
 The closed loop of ``test_tracking_bounds.py`` and ``test_integral_action.py`` again, with the
-switching-level drives of :mod:`model.srm` (default 8/6 48 V motor, 1 us step, hysteresis
+switching-level drives of :mod:`model.srm` (default 8/6 48 V motor, 2 us step, hysteresis
 current control, torque sharing) between the controller and the plant instead of the ideal
 torque loop (:class:`tracking.SrmTorqueLoop`: motor speeds held over each 10 ms period, the
 drives' mean torque over half-substeps delivered at the RK4 nodes). Bounds are twice the
@@ -14,7 +14,9 @@ ideal loop's:
 - nominal plant: the path within 4 mm of the plan (2 x the ideal loop's 2 mm), as the
   largest cross-track error on the session plans of every scenario and on every scenario
   planned with ``limits.motor_envelope`` (the plans meant for this drive), the latter also
-  arriving within 2 x 0.05 s of the plan's clock.
+  arriving within 2 x 0.05 s of the plan's clock;
+- the same bounds on staircase-tight from three more initial rotor angles, each of which
+  took the robot 60-120 mm off the path before the governor kept a torque reserve.
 
 Why the clock only on envelope plans, and the one known exception: the scenario plans are
 planned without the drive's torque-speed envelope and ask for up to 0.6-0.8 N m of braking
@@ -25,8 +27,9 @@ path but not on the plan's clock (long-route-30: 0.4 mm off the path, 0.5 s late
 warehouse-aisles asks for 3.7 x the drive's braking envelope at 276 rad/s in its aisle
 turns, and there no controller can keep the path: 24 mm (strict ``xfail``; its envelope
 plan is followed to 0.6 mm). On plans inside the envelope the robot keeps to the path and
-nearly to the clock (the 0.2 % dead band re-times a plan at the limit by a few tens of ms
-for the drive's 0.3-1 % shortfall).
+nearly to the clock: the governor re-times a plan at the limit for the drive's 0.3-1 %
+shortfall and keeps a torque reserve of 1 % of T_max for the feedback, at most half that
+share of the plan's time (0.14-0.16 s on slalom-10 and long-route-30).
 
 staircase-tight, a plan at 99 % or more of the torque limit 98 % of the time, went 124 mm
 off the path here until the controller's estimator dead band came down from 2 % to 0.2 % and
@@ -97,12 +100,14 @@ def srm_run(
     problem: PlanProblem,
     plant: RobotParams,
     controller: ControllerOptions | None = None,
+    initial_rotor_angle: float = 0.0,
 ) -> SrmRun:
-    """Closed loop with the SRM drives of ``problem.motor`` on ``plant``."""
+    """Closed loop with the SRM drives of ``problem.motor`` on ``plant`` (rotors starting at
+    ``initial_rotor_angle`` [rad])."""
     opts = controller or ControllerOptions()
     limit = problem.resolved().limits.motor_torque
     g = compute_gains(reference, problem.robot, limit, opts)
-    loop = SrmTorqueLoop(plant, problem.motor)
+    loop = SrmTorqueLoop(plant, problem.motor, initial_rotor_angle=initial_rotor_angle)
     run = closed_loop(reference, g, problem.robot, plant, opts, torque_loop=loop)
     return SrmRun(run, loop.stats, problem.motor.current_limit)
 
@@ -226,15 +231,41 @@ def test_srm_nominal_path_within_4mm(
     assert run.final_error <= NOMINAL_FINAL
 
 
+@pytest.mark.parametrize("angle", [0.01, 0.15, 0.3])
+def test_srm_at_the_limit_keeps_the_path_from_any_rotor_angle(
+    planned: dict[str, Planned], angle: float
+) -> None:
+    """staircase-tight is planned at 99 % of the torque limit or more for 98 % of its time.
+    The robot's start does not choose the rotors' angle; from these initial angles, without
+    the governor's torque reserve (``governor_reserve`` 0), the robot left the path by
+    60-120 mm (it held 0.3 mm from 8 of 11 angles tried), at a 1 or a 2 us drive step alike.
+    With the reserve the feedback keeps 1 % of T_max wherever the estimator sees the drive
+    deliver less than commanded."""
+    p = planned["staircase-tight"]
+    run = srm_run(p.reference, p.problem, p.problem.robot, initial_rotor_angle=angle).run
+    print(
+        f"staircase-tight, rotors at {angle} rad: max cross-track "
+        f"{run.max_cross_track_error * 1e3:.3f} mm, final {run.final_error * 1e3:.4f} mm, "
+        f"arrival {run.arrival_time - p.reference.duration:+.3f} s"
+    )
+    assert not run.diverged
+    assert run.max_cross_track_error <= NOMINAL_BOUND
+    assert run.final_error <= NOMINAL_FINAL
+    assert run.arrival_time - p.reference.duration <= ARRIVAL_BOUND
+
+
 @pytest.mark.parametrize("name", ENVELOPE_SCENARIOS)
 def test_srm_nominal_keeps_to_an_envelope_plan(
     name: str, envelope_planned: dict[str, Planned]
 ) -> None:
-    """On a plan inside the drive's envelope the robot keeps to the path and, within
-    ARRIVAL_BOUND, to the plan's clock. The drive delivers its command to ~0.3 % on average;
-    the controller's estimator sees that (dead band 0.2 %) and the governor re-times the
-    reference by a few tens of ms rather than saturate on a plan at the limit, so the
-    time-indexed distance |p(t) - p_plan(t)| (printed) is that re-timing, not a path error."""
+    """On a plan inside the drive's envelope the robot keeps to the path and nearly to the
+    plan's clock: within ARRIVAL_BOUND plus what the governor's torque reserve r costs by
+    design. The drive delivers its command to ~0.3 % on average; the controller's estimator
+    sees that (dead band 0.2 %) and the governor re-times the reference rather than saturate
+    on a plan at the limit, keeping r of T_max for the feedback: the speed scale
+    sqrt(1 - r) ~ 1 - r / 2 where the plan is at the limit, at most (r / 2) t_f late
+    (long-route-30, 47 s: 0.16 s with r = 1 %). The time-indexed distance |p(t) - p_plan(t)|
+    (printed) is that re-timing, not a path error."""
     p = envelope_planned[name]
     r = srm_run(p.reference, p.problem, p.problem.robot)
     run = r.run
@@ -248,7 +279,8 @@ def test_srm_nominal_keeps_to_an_envelope_plan(
         f"{run.arrival_time - tf:+.3f} s"
     )
     assert run.max_cross_track_error <= bound
-    assert abs(run.arrival_time - tf) <= ARRIVAL_BOUND
+    reserve = ControllerOptions().governor_reserve
+    assert abs(run.arrival_time - tf) <= ARRIVAL_BOUND + 0.5 * reserve * tf
     assert run.final_error <= NOMINAL_FINAL
     assert not run.diverged
     check_torques(name, r, p.problem.resolved().limits.motor_torque)

@@ -41,3 +41,24 @@ def test_saturating_final_current_and_initial_slope(motor: MotorParams, angle_de
     slope = i[n] / t[n]
     expected = V / float(mod.incremental_inductance(th, 0.0))
     assert slope == pytest.approx(expected, rel=2e-3)
+
+
+@pytest.mark.parametrize(("angle_deg", "L"), [(45.0, 0.150), (0.0, 0.020)])
+def test_flux_step_is_second_order(motor_6_4: MotorParams, angle_deg: float, L: float) -> None:
+    """The flux-linkage step is the trapezoidal rule: halving h divides the error of the
+    linear RL response by 4 (the explicit step psi += h (U - R i) divides it by 2).
+
+    On the linear 6/4 motor the flux table is exact in psi at these angles (i = psi / L), so
+    the error is the integrator's alone; steps of tau / 200 .. tau / 800 keep it far above
+    the round-off.
+    """
+    R, V = motor_6_4.phase_resistance, 10.0
+    tau = L / R
+    errors = []
+    for h in (tau / 200, tau / 400, tau / 800):
+        t, i = locked_rotor_current(motor_6_4, math.radians(angle_deg), V, 2.0 * tau, step=h)
+        exact = (V / R) * (1.0 - np.exp(-t * R / L))
+        errors.append(float(np.max(np.abs(i - exact))) / (V / R))
+    orders = [math.log2(errors[k] / errors[k + 1]) for k in range(2)]
+    assert min(orders) > 1.9, (errors, orders)
+    assert errors[0] < 3e-5, errors  # the explicit step: about 1e-3

@@ -8,8 +8,8 @@ while accelerating from 12 to 132 rad/s) and 6.0-7.5 s (torque changing sign, br
 
 - cut on bucket boundaries (10 pieces of 0.15 s): every per-bucket output, the final state and
   the energies are identical (bit for bit; the step times are origin + n h with the same n);
-- cut anywhere (pieces of 12 347 steps, not a multiple of the 10-step control period or the
-  bucket): the final state is identical and the energies agree to 1e-12 relative (only the
+- cut anywhere (pieces of 12 347 steps, not a multiple of the control period's steps or of
+  the bucket): the final state is identical and the energies agree to 1e-12 relative (only the
   summation order of the accumulators changes);
 - :class:`DriveStepper` over 10 intervals equals ``simulate_drives`` over the whole.
 """
@@ -24,7 +24,7 @@ import pytest
 from model.params import RobotParams
 from model.srm import DriveState, DriveStepper, MotorParams, simulate_drives
 from model.srm.example import ExampleTrajectory
-from model.srm.motor import MotorRun, run_motor
+from model.srm.motor import DEFAULT_STEP, MotorRun, run_motor
 
 WINDOWS = ((0.5, 2.0), (6.0, 7.5))  # s: motoring while accelerating; sign change, braking
 T0, T1 = WINDOWS[1]
@@ -50,8 +50,8 @@ def _chain(
     state: DriveState | None = None
     done = 0  # steps
     for n in pieces:
-        t = t0 + done * 1e-6
-        run = run_motor(motor, t, n * 1e-6, ts, tq, w, output_period=OUTPUT, state=state)
+        t = t0 + done * DEFAULT_STEP
+        run = run_motor(motor, t, n * DEFAULT_STEP, ts, tq, w, output_period=OUTPUT, state=state)
         runs.append(run)
         state = run.end_state
         done += n
@@ -64,7 +64,7 @@ def test_ten_chained_runs_equal_one(
 ) -> None:
     t0, t1 = window
     ts, tq, w = _window(trajectory, t0, t1)
-    n_total = round((t1 - t0) / 1e-6)
+    n_total = round((t1 - t0) / DEFAULT_STEP)
     one = run_motor(motor, t0, t1 - t0, ts, tq, w, output_period=OUTPUT)
     runs = _chain(motor, ts, tq, w, [n_total // 10] * 10, t0)
     for name in (
@@ -107,7 +107,7 @@ def test_cut_anywhere_gives_the_same_final_state(
     motor: MotorParams, trajectory: ExampleTrajectory
 ) -> None:
     ts, tq, w = _window(trajectory)
-    n_total = round((T1 - T0) / 1e-6)
+    n_total = round((T1 - T0) / DEFAULT_STEP)
     one = run_motor(motor, T0, T1 - T0, ts, tq, w, output_period=OUTPUT)
     pieces = [12_347] * (n_total // 12_347)
     pieces.append(n_total - sum(pieces))
