@@ -13,14 +13,13 @@ State per phase: the flux linkage psi_k (corrected eq. 11, saturation kept):
     dpsi_k/dt = U_k - R i_k,      i_k = i(theta_k, psi_k),   T_k = T(theta_k, i_k)
 
 integrated with a fixed step h by the trapezoidal rule psi1 = psi0 + h (U - R (i0 + i1) / 2),
-second order in h (:func:`flux_step`: the end current of the explicit step, whose only
-error is in the small R i term, corrects it). Before, the explicit step psi1 = psi0 +
-h (U - R i0) made the chopping frequency first order in h, and that error dominated:
-against a 0.1 us step, continuous chopping at 5 rad/s and 0.6 N m differed by 2.1 % of the
-peak current at h = 2 us (0.6 % with R = 0); with the trapezoid 0.8-1.0 % (docs/srm.md).
-Current and torque come from the bilinear flux table of
-:mod:`model.srm.tables`. The rotor angle advances by h * omega(t + h/2) (exact for the
-piecewise-linear speed samples), theta_k = theta - k eps (mod tau_r).
+second order in h (:func:`flux_step`: the explicit step gives i1, which corrects psi1). The
+explicit step alone, psi1 = psi0 + h (U - R i0), made the chopping frequency first order in
+h: against a 0.1 us step, continuous chopping at 5 rad/s and 0.6 N m differed by 2.1 % of the
+peak current at h = 2 us (0.6 % with R = 0), against 0.8 % with the trapezoid (docs/srm.md).
+Current and torque come from the bilinear flux table of :mod:`model.srm.tables`. The rotor
+angle advances by h * omega(t + h/2) (exact for the piecewise-linear speed samples),
+theta_k = theta - k eps (mod tau_r).
 
 Control (the paper's fast torque loop, a sliding-mode / hysteresis current controller):
 every ``n_ctrl`` steps the motor torque reference T* is read (linear interpolation of the
@@ -394,8 +393,8 @@ def flux_step(
     The correction is h R / (2 L_inc), about 1e-4 of the step, so i1 is kept from the
     explicit step: it differs from i(x, psi1) by about 1e-4 of the step's current change,
     enters the next step only through R i0, and that step's current is read from the table
-    at its own psi. Second order in h (the explicit step
-    alone is first order: its error in R int i dt sets the chopping frequency; docs/srm.md).
+    at its own psi. Second order in h (the explicit step alone is first order: its error in
+    R int i dt sets the chopping frequency; docs/srm.md).
     When psi1* <= 0 (the diodes block inside the step, which the caller handles) it returns
     (psi1*, :func:`virtual_current`) uncorrected.
     """
