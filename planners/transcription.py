@@ -746,6 +746,15 @@ IPOPT_OPTIONS: dict[str, Any] = {
     # scenario suite
     "mu_strategy": "monotone",
     "mu_init": 1e-3,
+    # initial bound multipliers z0 (IPOPT's default 1): a variable the guess puts at its
+    # bound (a torque at its limit, the speed at its cap) starts bound_push (0.01 x max(1,
+    # |bound|)) off it, so its complementarity z0 s0 is 0.01 z0: with z0 = 1 that is ten
+    # times mu_init, an initial point far from the central path the first barrier problem
+    # then has to walk back to; z0 = 0.05 makes it about mu_init / 2. Measured on five sets
+    # of 40 new 10-waypoint warehouse routes: 12-15 % fewer IPOPT iterations than z0 = 1
+    # (3-7 % fewer than 0.1, the value that makes it exactly mu_init), durations within
+    # 2e-5; on random general routes 2 % fewer, within 0.01 % (bench/README.md)
+    "bound_mult_init_val": 0.05,
     # keep fixed variables (waypoint positions, start state) in the problem with their
     # bounds relaxed by bound_relax_factor (1e-8) instead of removing them: 8-37 % fewer
     # iterations on square-4m and long-route-30 (bench/README.md)
