@@ -1,6 +1,6 @@
 """Fleet bench: plans for routes the planner has never seen, as a fleet planner waits for them.
 
-Run from the repository root (about 15 minutes with the HTTP part):
+Run from the repository root (about 8 minutes with the HTTP part on a 2-core machine):
 
     PYTHONPATH=. .venv/bin/python bench/fleet_bench.py [--routes 10] [--sizes 5,10,20,50,100,200]
         [--seed 1000] [--no-http] [--http-routes 10] [--json out.json]
