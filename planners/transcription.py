@@ -753,7 +753,8 @@ IPOPT_OPTIONS: dict[str, Any] = {
     # then has to walk back to; z0 = 0.05 makes it about mu_init / 2. Measured on five sets
     # of 40 new 10-waypoint warehouse routes: 12-15 % fewer IPOPT iterations than z0 = 1
     # (3-7 % fewer than 0.1, the value that makes it exactly mu_init), durations within
-    # 2e-5; on random general routes 2 % fewer, within 0.01 % (bench/README.md)
+    # 2e-5; on random general routes 2 % fewer in sum, durations within 1e-4, though a few
+    # power- and motor-speed-limited routes take more (one 94 -> 163; bench/README.md)
     "bound_mult_init_val": 0.05,
     # keep fixed variables (waypoint positions, start state) in the problem with their
     # bounds relaxed by bound_relax_factor (1e-8) instead of removing them: 8-37 % fewer
