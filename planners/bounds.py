@@ -22,7 +22,6 @@ from planners.transcription import (
     MESH_WEIGHT,
     MESH_WEIGHT_MIN,
     NS,
-    PATH_POINTS,
     Layout,
     hull_families,
     point_row_families,
@@ -145,22 +144,33 @@ def nlp_bounds(
             raise ValueError("a fixed duration needs a layout with the 'duration' family")
         lbw[layout.e_index[-1]] = ubw[layout.e_index[-1]] = fixed
 
-    lo_cols: list[FloatArray] = []
-    hi_cols: list[FloatArray] = []
+    #: per family with path rows: its rows' (lower, upper) per interval (N, rows), and
+    #: whether it has them at the Radau points too (transcription's path row order)
+    per_family: list[tuple[FloatArray, FloatArray, bool]] = []
     for fam in point_row_families(layout.families):
+        lo_cols: list[FloatArray] = []
+        hi_cols: list[FloatArray] = []
         for lo_k, hi_k in fam.path_bounds(problem, layout, keep, use_corridor=use_corridor):
             if widen is not None and fam.widened:
                 # the first segment's limit rows untightened (docstring)
                 lo_k, hi_k = lo_k * widen, hi_k * widen
             lo_cols.append(lo_k)
             hi_cols.append(hi_k)
+        per_family.append((np.column_stack(lo_cols), np.column_stack(hi_cols), fam.rows_at_points))
+        # a family with rows at the midpoint only holds the Radau points by simple bounds
+        for c, lo_c, hi_c in fam.point_bounds(problem, layout) if use_corridor else []:
+            idx = si[1:, c].reshape(layout.n_intervals, DEGREE)
+            lbw[idx] = np.maximum(lbw[idx], lo_c[:, None])
+            ubw[idx] = np.minimum(ubw[idx], hi_c[:, None])
     lbg = np.zeros(layout.n_g)
     ubg = np.zeros(layout.n_g)
-    if lo_cols:
-        lo, hi = np.column_stack(lo_cols), np.column_stack(hi_cols)
+    if per_family:
+        at_points = [(lo, hi) for lo, hi, every in per_family if every]
+        lo_pt = [lo for lo, _ in at_points] * DEGREE + [lo for lo, _, _ in per_family]
+        hi_pt = [hi for _, hi in at_points] * DEGREE + [hi for _, hi, _ in per_family]
         path = layout.rows("path")
-        lbg[path] = np.tile(lo, (1, PATH_POINTS))
-        ubg[path] = np.tile(hi, (1, PATH_POINTS))
+        lbg[path] = np.column_stack(lo_pt)
+        ubg[path] = np.column_stack(hi_pt)
     # hull rows: each column's interior control points within that column's simple bounds
     hull = layout.rows("hull")
     col = 0

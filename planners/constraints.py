@@ -93,6 +93,10 @@ class Family:
     #: whether a moving start's widening of the first segment's limits applies (see
     #: :func:`planners.bounds.nlp_bounds`)
     widened: ClassVar[bool] = True
+    #: whether its path rows are rows of g at the interval's three Radau points as well as
+    #: at its midpoint (False: at the midpoint only, the points held by simple bounds on w,
+    #: :meth:`point_bounds`)
+    rows_at_points: ClassVar[bool] = True
 
     def bound(self, limits: Any) -> float | None:
         """The limit value in ``limits`` (None when not given)."""
@@ -127,6 +131,14 @@ class Family:
         """|quantity| per sample (K,) that its limit bounds, from the samples' times ``t``
         (K,), states ``z`` (K, 7) and limit rows ``values`` (K, 9) (:func:`limit_samples`)."""
         raise NotImplementedError
+
+    def point_bounds(
+        self, problem: PlanProblem, layout: Layout
+    ) -> list[tuple[int, FloatArray, FloatArray]]:
+        """The simple bounds it puts on the states at the Radau points instead of rows there
+        (``rows_at_points`` False): (column of z, lower, upper) with the bounds per interval
+        (N,) of that column at each of the interval's three points."""
+        return []
 
 
 class PointFamily(Family):
@@ -403,7 +415,9 @@ class Corridor(Family):
 
         -right_k <= e x (P - W_k) <= left_k,   -c_k <= e . (P - W_k) <= L_k + c_k,
 
-    c_k = max(left_k, right_k). Not widened for a moving start."""
+    c_k = max(left_k, right_k). Not widened for a moving start. Where every segment with a
+    lane runs along the x or the y axis, :class:`BoxCorridor` imposes the same rectangles
+    instead."""
 
     name = "corridor"
     widened = False
@@ -412,7 +426,7 @@ class Corridor(Family):
         return 2
 
     def active(self, problem: PlanProblem, *, use_corridor: bool = True) -> bool:
-        return problem.lanes() is not None and use_corridor
+        return use_corridor and problem.lanes() is not None and not axis_aligned_lanes(problem)
 
     def path_rows(self, z: ca.SX, values: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
         return corridor_offsets(z, w0, w1)
@@ -431,6 +445,68 @@ class Corridor(Family):
         return [(-right, left), (-ends, seg_len[seg] + ends)]
 
 
+class BoxCorridor(Corridor):
+    """Corridor whose every lane runs along the x or the y axis (an aisle grid): the same
+    rectangles as :class:`Corridor`, imposed more cheaply.
+
+    A rectangle about a segment along an axis is a box in (x, y): with e = (+-1, 0) or
+    (0, +-1) and n = (-e_y, e_x), the rectangle {W_k + a e + b n : -c_k <= a <= L_k + c_k,
+    -right_k <= b <= left_k} is [min, max] of its corners in each coordinate. At the
+    interval's three Radau points it is therefore imposed as simple bounds on the states x
+    and y (:meth:`point_bounds`), which cost IPOPT's KKT system nothing, where each row of
+    g costs two of its dimensions (the row and its slack: 12 of an interval's 59 with the
+    rows at the points); at the midpoint, which is not a variable, by the two offset rows
+    of :class:`Corridor`. The NLP is the same NLP."""
+
+    name = "corridor_box"
+    rows_at_points = False
+
+    def active(self, problem: PlanProblem, *, use_corridor: bool = True) -> bool:
+        return use_corridor and problem.lanes() is not None and axis_aligned_lanes(problem)
+
+    def point_bounds(
+        self, problem: PlanProblem, layout: Layout
+    ) -> list[tuple[int, FloatArray, FloatArray]]:
+        lanes = problem.lanes()
+        S = layout.n_segments
+        lo, hi = np.full((S, 2), -np.inf), np.full((S, 2), np.inf)
+        if lanes is not None:
+            pts = np.array([[w.x, w.y] for w in problem.waypoints])
+            for k in range(S):
+                left, right = lanes[k]
+                if not (math.isfinite(left) and math.isfinite(right)):
+                    continue
+                d = pts[k + 1] - pts[k]
+                length = float(np.hypot(d[0], d[1]))
+                e = d / length
+                n = np.array([-e[1], e[0]])
+                c = max(left, right)
+                corners = np.array(
+                    [pts[k] + a * e + b * n for a in (-c, length + c) for b in (-right, left)]
+                )
+                lo[k], hi[k] = corners.min(axis=0), corners.max(axis=0)
+        seg = layout.segment_of_interval()
+        return [(0, lo[seg, 0], hi[seg, 0]), (1, lo[seg, 1], hi[seg, 1])]
+
+
+#: |e_x| or |e_y| of a lane's direction below this: the lane runs along an axis (its box and
+#: its rectangle then differ by at most this times its length, nanometres)
+AXIS_TOLERANCE = 1e-9
+
+
+def axis_aligned_lanes(problem: PlanProblem) -> bool:
+    """Whether every segment of ``problem`` with a corridor runs along the x or the y axis."""
+    lanes = problem.lanes()
+    if lanes is None:
+        return False
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    d = np.diff(pts, axis=0)
+    e = np.abs(d) / np.linalg.norm(d, axis=1)[:, None]
+    along = np.min(e, axis=1) <= AXIS_TOLERANCE
+    laned = np.isfinite(lanes).all(axis=1)
+    return bool(np.all(along[laned]))
+
+
 def corridor_offsets(z: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
     """(lateral, longitudinal) offset [m] of z's position from the segment w0 -> w1."""
     d = w1 - w0
@@ -443,6 +519,7 @@ def corridor_offsets(z: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
 MOTOR_TORQUE = MotorTorque()
 TORQUE_RATE = TorqueRate()
 CORRIDOR = Corridor()
+BOX_CORRIDOR = BoxCorridor()
 
 #: The registry: every constraint family. The point families' rows of
 #: :func:`limit_function` and the families' rows of g at a path point follow this order.
@@ -455,6 +532,7 @@ REGISTRY: tuple[Family, ...] = (
     LateralAcceleration(),
     TORQUE_RATE,
     CORRIDOR,
+    BOX_CORRIDOR,
 )
 
 #: the families with rows of :func:`limit_function`, in its order

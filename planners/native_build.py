@@ -4,8 +4,9 @@ re-simulation, into one directory.
     python -m planners.native_build DIR
 
 What an image build runs (with a C compiler in its build stage only), so that its service
-loads compiled functions (:mod:`model.native`) and never compiles: each subset
-of the path families, with and without the fixed-duration clock.
+loads compiled functions (:mod:`model.native`) and never compiles: each set of path
+families a problem can have (:func:`family_sets`), with and without the fixed-duration
+clock.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 
 from model.direct import COMPILED_SUBSTEPS, compiled_chains
 from model.native import compiler
+from planners.constraints import BOX_CORRIDOR, CORRIDOR
 from planners.transcription import FAMILIES, interval_library
 
 
@@ -31,14 +33,27 @@ def build_all(directory: Path) -> list[Path]:
     if compiled_chains() != COMPILED_SUBSTEPS:
         raise SystemExit("the RK4 chains were not built")
     out = []
-    for k in range(len(FAMILIES) + 1):
-        for subset in itertools.combinations(FAMILIES, k):
-            for timed in ((), ("duration",)):
-                path = interval_library((*subset, *timed))
-                if path is None:
-                    raise SystemExit(f"the interval library of {subset + timed} was not built")
-                out.append(path)
+    for subset in family_sets():
+        for timed in ((), ("duration",)):
+            path = interval_library((*subset, *timed))
+            if path is None:
+                raise SystemExit(f"the interval library of {subset + timed} was not built")
+            out.append(path)
     return out
+
+
+def family_sets() -> list[tuple[str, ...]]:
+    """Every set of path families a problem can have: each subset of
+    :data:`~planners.transcription.FAMILIES` with at most one of the two corridor forms
+    (:class:`~planners.constraints.Corridor` and its axis-aligned
+    :class:`~planners.constraints.BoxCorridor` exclude each other)."""
+    both = {CORRIDOR.name, BOX_CORRIDOR.name}
+    return [
+        subset
+        for k in range(len(FAMILIES) + 1)
+        for subset in itertools.combinations(FAMILIES, k)
+        if not both <= set(subset)
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -48,8 +48,9 @@ Rows of interval j, in order (:data:`ROW_KINDS`): collocation defects (5 x 3, = 
 three Radau points and at its midpoint (tau = 1/2, where a product such as T omega_m of a
 linear T and a cubic omega_m is least watched by the points) the rows of the active families
 of :data:`planners.constraints.PATH_FAMILIES` (the limits imposed as rows of g whose limit
-is given and, with a corridor, the two corridor offsets of its segment), in the registry's
-order; for each active family bounded by its hull (``PointFamily.hull``: the yaw rate and
+is given and, with a corridor, the two corridor offsets of its segment; a family whose
+``rows_at_points`` is False, the corridor along the axes, has them at the midpoint only and
+holds the Radau points by simple bounds), in the registry's order; for each active family bounded by its hull (``PointFamily.hull``: the yaw rate and
 the motor speeds), the Bernstein coefficients beta_1 .. beta_3 of each of its rows' cubics
 (:func:`bernstein_matrix`, linear rows; without beta_3 where a simple bound holds it, as
 for omega); the mesh-ratio row H_MIN <= h_j /
@@ -171,6 +172,7 @@ DEADLINE_CHECK_EVERY = 5
 #: optional constraint families that add rows to g when present (the registry's)
 FAMILIES: tuple[str, ...] = tuple(PATH_FAMILIES)
 #: points of an interval where the path rows are imposed: its three Radau points, its middle
+#: (a family whose ``rows_at_points`` is False: the middle only)
 PATH_POINTS = 4
 N_DEFECTS = NS * DEGREE
 N_MESH_ROWS = 1
@@ -178,8 +180,20 @@ N_RATE_ROWS = NU
 
 
 def rows_per_point(families: tuple[str, ...]) -> int:
-    """Path rows at one point for the active ``families``."""
-    return sum(PATH_FAMILIES[f].path_rows_per_point() for f in families if f in PATH_FAMILIES)
+    """Path rows at the interval's midpoint for the active ``families`` (every family with
+    path rows has them there)."""
+    return sum(f.path_rows_per_point() for f in point_row_families(families))
+
+
+def rows_per_radau_point(families: tuple[str, ...]) -> int:
+    """Path rows at each of the interval's Radau points for the active ``families``."""
+    return sum(f.path_rows_per_point() for f in point_row_families(families) if f.rows_at_points)
+
+
+def path_row_count(families: tuple[str, ...]) -> int:
+    """Path rows of one interval: ``rows_per_radau_point`` at each of its three Radau
+    points, then ``rows_per_point`` at its midpoint."""
+    return DEGREE * rows_per_radau_point(families) + rows_per_point(families)
 
 
 def point_row_families(families: tuple[str, ...]) -> list[Family]:
@@ -198,7 +212,7 @@ def interval_row_counts(families: tuple[str, ...]) -> dict[str, int]:
     """Rows of one interval by kind, in their order."""
     return {
         "defects": N_DEFECTS,
-        "path": PATH_POINTS * rows_per_point(families),
+        "path": path_row_count(families),
         "hull": sum(f.hull_rows() for f in hull_families(families)),
         "mesh": N_MESH_ROWS,
         "rate": N_RATE_ROWS,
@@ -594,7 +608,8 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
     path = []
     for z in (*Z[1:], zm):
         lv = limits(z, p)
-        path += [fam.path_rows(z, lv, w0, w1) for fam in active]
+        here = active if z is zm else [fam for fam in active if fam.rows_at_points]
+        path += [fam.path_rows(z, lv, w0, w1) for fam in here]
     hull = []
     for fam in hull_families(families):
         # the rows at tau_i = i / m (z on the interval's polynomial, as at the midpoint),
@@ -905,8 +920,9 @@ class TranscriptionCache:
 
 DEFAULT_CACHE = TranscriptionCache()
 
-#: the families most requests use (no optional limit; a corridor), prebuilt by :func:`prebuild`
-COMMON_FAMILIES: tuple[tuple[str, ...], ...] = ((), ("corridor",))
+#: the families most requests use (no optional limit; a corridor, along the axes or not),
+#: prebuilt by :func:`prebuild`
+COMMON_FAMILIES: tuple[tuple[str, ...], ...] = ((), ("corridor",), ("corridor_box",))
 
 
 def prebuild(

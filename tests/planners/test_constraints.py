@@ -38,6 +38,7 @@ def test_rows_and_families_keep_their_order() -> None:
         "motor_power",
         "lateral_acceleration",
         "corridor",
+        "corridor_box",
     )
     stops = [f.columns.stop for f in POINT_FAMILIES]
     assert [f.columns.start for f in POINT_FAMILIES] == [0, *stops[:-1]]

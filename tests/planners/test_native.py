@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from model import native
-from planners.native_build import build_all
+from planners.native_build import build_all, family_sets
 from planners.transcription import FAMILIES, NATIVE_NAME, interval_sx_functions
 
 needs_cc = pytest.mark.skipif(native.compiler() is None, reason="no C compiler")
@@ -111,11 +111,13 @@ def test_an_unwritable_directory_falls_back(
 def test_build_all_compiles_every_family_set(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """What the image build runs: 2^5 subsets of the path families x (free, fixed duration)."""
+    """What the image build runs: the subsets of the 6 path families without both corridor
+    forms (2^6 - 2^4 = 48) x (free, fixed duration)."""
     monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))  # restored after build_all's
     monkeypatch.setenv("PLANNER_NATIVE", "auto")
     paths = build_all(tmp_path / "lib")
-    assert len(set(paths)) == 2 ** len(FAMILIES) * 2
+    assert len(family_sets()) == 2 ** len(FAMILIES) - 2 ** (len(FAMILIES) - 2) == 48
+    assert len(set(paths)) == 2 * 48
     assert all(p.exists() and p.parent == tmp_path / "lib" for p in paths)
 
 

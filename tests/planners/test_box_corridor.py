@@ -1,0 +1,171 @@
+"""The corridor along the axes (:class:`planners.constraints.BoxCorridor`): the rectangles of
+:class:`~planners.constraints.Corridor`, imposed at the Radau points as simple bounds on x
+and y, and the same plans as the rows give on the same route turned off the axes."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from planners import PlanProblem, PlanResult, constraints, plan
+from planners.bounds import nlp_bounds
+from planners.checks import DENSE_TOLERANCE, lateral_offsets
+from planners.collocation import DEGREE
+from planners.constraints import corridor_offsets
+from planners.mesh import active_families, mesh_intervals
+from planners.transcription import Layout, TranscriptionCache
+from tests.planners.helpers import scenario_request
+
+
+def _rotated(req: dict[str, Any], angle: float) -> dict[str, Any]:
+    """``req`` with its waypoints (and any headings) turned by ``angle`` [rad] about the
+    origin."""
+    c, s = math.cos(angle), math.sin(angle)
+    waypoints = []
+    for w in req["waypoints"]:
+        w = dict(w)
+        w["x"], w["y"] = c * w["x"] - s * w["y"], s * w["x"] + c * w["y"]
+        if w.get("heading") is not None:
+            w["heading"] += angle
+        waypoints.append(w)
+    return {**req, "waypoints": waypoints}
+
+
+def _families(req: dict[str, Any]) -> tuple[str, ...]:
+    return active_families(PlanProblem.from_request(req))
+
+
+def test_the_form_follows_the_directions_of_the_segments_with_a_lane() -> None:
+    req = {**scenario_request("warehouse-aisles"), "corridor": 0.5}
+    assert _families(req) == ("corridor_box",)
+    assert _families(_rotated(req, 0.3)) == ("corridor",)
+    assert _families(_rotated(req, math.pi / 2)) == ("corridor_box",)
+    assert _families({**req, "corridor": None}) == ()
+    # only the segments with a lane count: a diagonal one without a lane keeps the box
+    bent = {
+        "waypoints": [{"x": 0, "y": 0}, {"x": 4, "y": 0}, {"x": 6, "y": 2}, {"x": 6, "y": 5}],
+        "limits": {"motor_torque": 0.6, "speed": 1.5},
+    }
+    assert _families({**bent, "corridor": [0.5, None, 0.3]}) == ("corridor_box",)
+    assert _families({**bent, "corridor": [0.5, 0.4, 0.3]}) == ("corridor",)
+    assert _families({**bent, "corridor": [None, 0.4, None]}) == ("corridor",)
+
+
+def test_the_box_costs_two_rows_per_interval_where_the_rows_cost_eight() -> None:
+    mesh = (6, 8, 5)
+    free, rows, box = (Layout(mesh, f) for f in ((), ("corridor",), ("corridor_box",)))
+    N = sum(mesh)
+    assert rows.n_g - free.n_g == 2 * (DEGREE + 1) * N
+    assert box.n_g - free.n_g == 2 * N
+    assert box.n_w == rows.n_w == free.n_w
+
+
+def test_the_bounds_at_the_radau_points_are_the_rectangles() -> None:
+    """Every box corner, mapped to its (lateral, longitudinal) offset by the rows' own
+    function, is a corner of the segment's rectangle: -right or left, -c or L + c."""
+    lanes = [
+        {"left": 0.3, "right": 0.1},
+        {"left": 0.2, "right": 0.5},
+        None,
+        {"left": 0.05, "right": 0.4},
+    ]
+    req = {**scenario_request("square-4m"), "corridor": lanes}
+    problem = PlanProblem.from_request(req)
+    families = active_families(problem)
+    assert families == ("corridor_box",)
+    layout = Layout(mesh_intervals(problem), families)
+    b = nlp_bounds(problem, layout, np.zeros(layout.n_segments + 1), use_duration=False)
+    si = layout.state_index[1:].reshape(layout.n_intervals, DEGREE, -1)
+    seg = layout.segment_of_interval()
+    pts = np.array([[w.x, w.y] for w in problem.waypoints])
+    z, w0, w1 = ca.SX.sym("z", 7), ca.SX.sym("w0", 2), ca.SX.sym("w1", 2)
+    offsets = ca.Function("offsets", [z, w0, w1], [corridor_offsets(z, w0, w1)])
+    checked = 0
+    for j in range(layout.n_intervals):
+        k = int(seg[j])
+        for r in range(DEGREE):
+            ix, iy = si[j, r, 0], si[j, r, 1]
+            lo, hi = b.lbw[[ix, iy]], b.ubw[[ix, iy]]
+            if np.all(lo == hi):
+                assert np.allclose(lo, pts[k + 1])  # the segment's end: its waypoint
+                continue
+            if lanes[k] is None:
+                assert np.all(np.isinf(lo)) and np.all(np.isinf(hi))
+                continue
+            lane = lanes[k]
+            assert lane is not None
+            left, right = lane["left"], lane["right"]
+            c, length = max(left, right), float(np.linalg.norm(pts[k + 1] - pts[k]))
+            got = set()
+            for x in (lo[0], hi[0]):
+                for y in (lo[1], hi[1]):
+                    zz = np.array([x, y, 0, 0, 0, 0, 0.0])
+                    lat, lon = np.asarray(offsets(zz, pts[k], pts[k + 1])).ravel()
+                    got.add((round(float(lat), 9), round(float(lon), 9)))
+            want = {(round(a, 9), round(e, 9)) for a in (-right, left) for e in (-c, length + c)}
+            assert got == want, (j, r)
+            checked += 1
+    assert checked > 2 * layout.n_intervals
+
+
+def _plan(req: dict[str, Any]) -> tuple[PlanProblem, PlanResult]:
+    problem = PlanProblem.from_request(req)
+    return problem, plan(problem, cache=TranscriptionCache())
+
+
+def _narrow() -> tuple[dict[str, Any], PlanResult]:
+    """staircase-tight in a 10 cm corridor, which its free plan leaves by 2 cm (the free
+    plan as well)."""
+    req = scenario_request("staircase-tight")
+    free_problem, free = _plan(req)
+    tr = free.trajectory
+    assert tr is not None and free.waypoint_times is not None
+    wt = np.asarray(free.waypoint_times)
+    seg = np.clip(np.searchsorted(wt, tr.t, side="right") - 1, 0, wt.size - 2)
+    assert np.abs(lateral_offsets(free_problem, np.column_stack([tr.x, tr.y]), seg)).max() > 0.11
+    return {**req, "corridor": 0.1}, free
+
+
+def _checked(res: PlanResult) -> float:
+    assert res.status.value == "optimal", res.message
+    assert res.verification is not None and res.duration is not None
+    assert res.verification.dense_limit_ratios["corridor"] <= 1 + DENSE_TOLERANCE
+    return res.duration
+
+
+def test_a_binding_box_gives_the_plan_of_the_rows(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same NLP: the box at the Radau points and the rows there give one plan."""
+    narrow, free = _narrow()
+    box_problem, box = _plan(narrow)
+    assert active_families(box_problem) == ("corridor_box",)
+    monkeypatch.setattr(constraints, "axis_aligned_lanes", lambda problem: False)
+    rows_problem, rows = _plan(narrow)
+    assert active_families(rows_problem) == ("corridor",)
+    assert free.duration is not None
+    assert _checked(box) > free.duration * (1 + 5e-4)  # the corridor binds
+    assert _checked(box) == pytest.approx(_checked(rows), rel=1e-6)
+    assert box.trajectory is not None and rows.trajectory is not None
+    t = np.asarray(box.trajectory.t)
+    gap = np.hypot(
+        np.interp(t, rows.trajectory.t, rows.trajectory.x) - box.trajectory.x,
+        np.interp(t, rows.trajectory.t, rows.trajectory.y) - box.trajectory.y,
+    )
+    assert gap.max() < 1e-4
+
+
+@pytest.mark.parametrize("angle", [0.5, -2.0])
+def test_the_route_turned_off_the_axes_plans_no_shorter(angle: float) -> None:
+    """The dynamics and the rectangles do not change under a rotation, so the rows on the
+    turned route solve the box's NLP in other coordinates. IPOPT's path through them is
+    another one: some turns end in the same plan (0.5 rad: within 1e-9), others in a
+    neighbouring local optimum up to 0.02 % longer (-2.0 rad: +0.011 %); none shorter."""
+    narrow, _ = _narrow()
+    _, box = _plan(narrow)
+    turned_problem, turned = _plan(_rotated(narrow, angle))
+    assert active_families(turned_problem) == ("corridor",)
+    ratio = _checked(turned) / _checked(box)
+    assert 1 - 1e-6 <= ratio <= 1 + 5e-4
