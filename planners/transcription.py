@@ -50,11 +50,12 @@ linear T and a cubic omega_m is least watched by the points) the rows of the act
 of :data:`planners.constraints.PATH_FAMILIES` (the limits imposed as rows of g whose limit
 is given and, with a corridor, the two corridor offsets of its segment; a family whose
 ``rows_at_points`` is False, the corridor along the axes, has them at the midpoint only and
-holds the Radau points by simple bounds), in the registry's order; for each active family bounded by its hull (``PointFamily.hull``: the yaw rate and
-the motor speeds), the Bernstein coefficients beta_1 .. beta_3 of each of its rows' cubics
+holds the Radau points by simple bounds), in the registry's order; for each active family
+bounded by its hull (``PointFamily.hull``: the yaw rate and the motor speeds), the
+Bernstein coefficients beta_1 .. beta_3 of each of its rows' cubics
 (:func:`bernstein_matrix`, linear rows; without beta_3 where a simple bound holds it, as
-for omega); the mesh-ratio row H_MIN <= h_j /
-(phi_j d_j) <= H_MAX; the two torque-rate rows; the bookkeeping rows (= 0). Each limit that
+for omega); the mesh-ratio row H_MIN <= h_j / (phi_j d_j) <= H_MAX; the two torque-rate
+rows; the bookkeeping rows (= 0). Each limit that
 bounds a quantity from both sides is one ranged row, not two one-sided ones: IPOPT's KKT
 system carries a row and a slack for each inequality row, so the two ranged kinds are 6 of
 its 49 dimensions per interval fewer than the four linear rate rows and two linear mesh rows
