@@ -456,7 +456,9 @@ class BoxCorridor(Corridor):
     and y (:meth:`point_bounds`), which cost IPOPT's KKT system nothing, where each row of
     g costs two of its dimensions (the row and its slack: 12 of an interval's 59 with the
     rows at the points); at the midpoint, which is not a variable, by the two offset rows
-    of :class:`Corridor`. The NLP is the same NLP."""
+    of :class:`Corridor`. The NLP is the same NLP. Lanes along a grid turned by theta
+    (:func:`lane_grid_angle`) get it in the grid's frame
+    (:func:`planners.spans.solve_span`)."""
 
     name = "corridor_box"
     rows_at_points = False
@@ -489,22 +491,33 @@ class BoxCorridor(Corridor):
         return [(0, lo[seg, 0], hi[seg, 0]), (1, lo[seg, 1], hi[seg, 1])]
 
 
-#: |e_x| or |e_y| of a lane's direction below this: the lane runs along an axis (its box and
+#: a lane's direction within this angle [rad] of a grid line runs along the grid (its box and
 #: its rectangle then differ by at most this times its length, nanometres)
 AXIS_TOLERANCE = 1e-9
 
 
-def axis_aligned_lanes(problem: PlanProblem) -> bool:
-    """Whether every segment of ``problem`` with a corridor runs along the x or the y axis."""
+def lane_grid_angle(problem: PlanProblem) -> float | None:
+    """The angle theta in [0, pi/2) [rad] of a grid that every segment of ``problem`` with a
+    corridor runs along: each such segment's direction is theta + k pi/2 for an integer k,
+    to ``AXIS_TOLERANCE``; 0 for the x and y axes themselves, None without a corridor or
+    without such a grid (an aisle grid drawn in a map frame turned by theta gives theta)."""
     lanes = problem.lanes()
     if lanes is None:
-        return False
+        return None
     pts = np.array([[w.x, w.y] for w in problem.waypoints])
-    d = np.diff(pts, axis=0)
-    e = np.abs(d) / np.linalg.norm(d, axis=1)[:, None]
-    along = np.min(e, axis=1) <= AXIS_TOLERANCE
-    laned = np.isfinite(lanes).all(axis=1)
-    return bool(np.all(along[laned]))
+    d = np.diff(pts, axis=0)[np.isfinite(lanes).all(axis=1)]
+    quarter = math.pi / 2
+    ang = np.mod(np.arctan2(d[:, 1], d[:, 0]), quarter)
+    theta = float(ang[0])
+    off = np.mod(ang - theta + quarter / 2, quarter) - quarter / 2
+    if np.max(np.abs(off)) > AXIS_TOLERANCE:
+        return None
+    return 0.0 if min(theta, quarter - theta) <= AXIS_TOLERANCE else theta
+
+
+def axis_aligned_lanes(problem: PlanProblem) -> bool:
+    """Whether every segment of ``problem`` with a corridor runs along the x or the y axis."""
+    return lane_grid_angle(problem) == 0.0
 
 
 def corridor_offsets(z: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:

@@ -377,6 +377,25 @@ class PlanProblem(Route):
             update["start"] = None
         return self.model_copy(update=update)
 
+    def turned(self, angle: float) -> PlanProblem:
+        """This problem turned by ``angle`` [rad] about the origin (no new validation): each
+        waypoint's position rotated, its heading (if given) increased by ``angle``. The
+        lanes (left, right of each directed segment), limits and start state (its speeds
+        and torques; its position and heading are the first waypoint's) do not change: the
+        robot's dynamics do not depend on where the x axis points."""
+        c, s = math.cos(angle), math.sin(angle)
+        waypoints = [
+            w.model_copy(
+                update={
+                    "x": c * w.x - s * w.y,
+                    "y": s * w.x + c * w.y,
+                    "heading": None if w.heading is None else w.heading + angle,
+                }
+            )
+            for w in self.waypoints
+        ]
+        return self.model_copy(update={"waypoints": waypoints})
+
     def resolved(self) -> PlanProblem:
         """This problem with ``limits.motor_envelope`` applied to the numeric limits."""
         if not self.limits.motor_envelope:

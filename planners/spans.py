@@ -7,7 +7,10 @@ in a given state (x, y, psi, V, omega, T_L, T_R) at its first waypoint, and ends
 at rest, at a stop (V = omega = 0, torques free) or in a given state at its last waypoint;
 its duration is free (minimum time) or given (a fixed-duration request, or a repair of a part
 of one). Every span is the same cached NLP of :mod:`planners.transcription`, so a span costs
-what its intervals cost, whatever the route around it.
+what its intervals cost, whatever the route around it. A span whose corridor lanes run along
+a grid turned by theta (:func:`planners.constraints.lane_grid_angle`) is solved in the
+grid's frame, where the lanes run along the axes and the corridor is a box
+(:class:`planners.constraints.BoxCorridor`), and its solution turned back.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import numpy as np
 from model.dynamics import FloatArray
 from planners.bounds import guess_energy, initial_decision, nlp_bounds, nlp_parameters
 from planners.checks import SampleGrid, dense_check, inconsistent_segments
-from planners.constraints import NZ
+from planners.constraints import NZ, lane_grid_angle
 from planners.guess import PathGuess
 from planners.mesh import active_families, fit_to_bucket, interval_need, mesh_gains
 from planners.problem import PlanProblem
@@ -182,7 +185,12 @@ def solve_span(
     sub = subproblem(problem, span.first, span.last)
     fixed = span.duration is not None or problem.duration is not None
     use_duration = fixed and w_time == 0.0
-    families = active_families(sub, use_corridor=use_corridor)
+    # lanes along a grid turned by theta: the NLP is solved in the grid's frame, where they
+    # run along the axes (BoxCorridor); its points are turned back into the problem's
+    theta = lane_grid_angle(sub) if use_corridor else None
+    turn = -theta if theta else 0.0
+    nlp = sub.turned(turn) if turn else sub
+    families = active_families(nlp, use_corridor=use_corridor)
     intervals = fit_to_bucket(span.intervals, interval_need(sub)) if span.fit else span.intervals
     layout = Layout(intervals, (*families, "duration") if use_duration else families)
     if warm is not None and warm.key != layout.key:
@@ -192,23 +200,33 @@ def solve_span(
         tau_ref = np.diff(guess.waypoint_times)
     if energy_ref is None:
         energy_ref = guess_energy(sub, guess)
-    q = nlp_parameters(sub, layout, w_time, w_energy, tau_ref, energy_ref)
-    psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi)
+    q = nlp_parameters(nlp, layout, w_time, w_energy, tau_ref, energy_ref)
+    psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi) + turn
     b = nlp_bounds(
-        sub,
+        nlp,
         layout,
         psi_wp,
         use_duration=use_duration,
         use_corridor=use_corridor,
         torque_scale=torque_scale,
-        start=span.start,
-        end=span.end,
+        start=None if span.start is None else turned_state(span.start, turn),
+        end=span.end if isinstance(span.end, str) else turned_state(span.end, turn),
         duration=span.duration,
     )
-    w0 = np.clip(initial_decision(layout, guess), b.lbw, b.ubw)
+    w0 = initial_decision(layout, guess)
+    w0 = np.clip(turned_decision(layout, w0, turn) if turn else w0, b.lbw, b.ubw)
     run = _solve_once(tr, w0, b.lbw, b.ubw, b.lbg, b.ubg, q, deadline, warm)
     counters.add(run, 0.0 if cached else tr.build_seconds, cached)
-    sol = Solution.from_w(layout, run.w) if run.status.ok else None
+    sol = None
+    if run.status.ok:
+        w = run.w
+        if turn:
+            w = turned_decision(layout, w, -turn)
+            # the waypoints exactly where the problem puts them, not a rounding away
+            at = layout.state_index[layout.boundary_points()]
+            w[at[:, 0]] = [p.x for p in sub.waypoints]
+            w[at[:, 1]] = [p.y for p in sub.waypoints]
+        sol = Solution.from_w(layout, w)
     out = SpanOutcome(span, run, sol)
     if sol is not None and check:
         grid = SampleGrid.of(sub, sol)
@@ -216,6 +234,27 @@ def solve_span(
         out.bad |= inconsistent_segments(sub, sol, grid)
         if run.lam_g is not None:
             out.gains = mesh_gains(layout, run.lam_g, run.w, q, b.ubg)
+    return out
+
+
+def turned_state(z: FloatArray, angle: float) -> FloatArray:
+    """A collocation state (x, y, psi, V, omega, T_L, T_R) (7,) turned by ``angle`` [rad]
+    about the origin (as :meth:`PlanProblem.turned`): (x, y) rotated, psi + angle."""
+    out = np.array(z, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    out[0], out[1], out[2] = c * z[0] - s * z[1], s * z[0] + c * z[1], z[2] + angle
+    return out
+
+
+def turned_decision(layout: Layout, w: FloatArray, angle: float) -> FloatArray:
+    """The decision vector ``w`` (layout.n_w,) with every point's state turned by ``angle``
+    [rad] (:func:`turned_state`); the torques, times and bookkeeping do not change."""
+    out = np.array(w, dtype=float)
+    si = layout.state_index
+    x, y = w[si[:, 0]], w[si[:, 1]]
+    c, s = np.cos(angle), np.sin(angle)
+    out[si[:, 0]], out[si[:, 1]] = c * x - s * y, s * x + c * y
+    out[si[:, 2]] = w[si[:, 2]] + angle
     return out
 
 

@@ -1,10 +1,12 @@
 """The corridor along the axes (:class:`planners.constraints.BoxCorridor`): the rectangles of
 :class:`~planners.constraints.Corridor`, imposed at the Radau points as simple bounds on x
-and y, and the same plans as the rows give on the same route turned off the axes."""
+and y, the plan of the rows; an aisle grid turned off the axes solved in its own frame
+(:func:`planners.spans.solve_span`), the plan of the route itself turned."""
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import casadi as ca
@@ -15,8 +17,10 @@ from planners import PlanProblem, PlanResult, constraints, plan
 from planners.bounds import nlp_bounds
 from planners.checks import DENSE_TOLERANCE, lateral_offsets
 from planners.collocation import DEGREE
-from planners.constraints import corridor_offsets
+from planners.constraints import corridor_offsets, lane_grid_angle
+from planners.guess import initial_guess
 from planners.mesh import active_families, mesh_intervals
+from planners.spans import Counters, Span, solve_span
 from planners.transcription import Layout, TranscriptionCache
 from tests.planners.helpers import scenario_request
 
@@ -39,12 +43,22 @@ def _families(req: dict[str, Any]) -> tuple[str, ...]:
     return active_families(PlanProblem.from_request(req))
 
 
+def _grid(req: dict[str, Any]) -> float | None:
+    return lane_grid_angle(PlanProblem.from_request(req))
+
+
 def test_the_form_follows_the_directions_of_the_segments_with_a_lane() -> None:
     req = {**scenario_request("warehouse-aisles"), "corridor": 0.5}
     assert _families(req) == ("corridor_box",)
+    assert _grid(req) == 0.0
+    # an aisle grid in a map frame turned by 0.3 rad: the rows in that frame, the box in
+    # the grid's own (solve_span turns the NLP, next tests)
     assert _families(_rotated(req, 0.3)) == ("corridor",)
+    assert _grid(_rotated(req, 0.3)) == pytest.approx(0.3, abs=1e-12)
+    assert _grid(_rotated(req, -0.3)) == pytest.approx(math.pi / 2 - 0.3, abs=1e-12)
     assert _families(_rotated(req, math.pi / 2)) == ("corridor_box",)
     assert _families({**req, "corridor": None}) == ()
+    assert _grid({**req, "corridor": None}) is None
     # only the segments with a lane count: a diagonal one without a lane keeps the box
     bent = {
         "waypoints": [{"x": 0, "y": 0}, {"x": 4, "y": 0}, {"x": 6, "y": 2}, {"x": 6, "y": 5}],
@@ -52,7 +66,8 @@ def test_the_form_follows_the_directions_of_the_segments_with_a_lane() -> None:
     }
     assert _families({**bent, "corridor": [0.5, None, 0.3]}) == ("corridor_box",)
     assert _families({**bent, "corridor": [0.5, 0.4, 0.3]}) == ("corridor",)
-    assert _families({**bent, "corridor": [None, 0.4, None]}) == ("corridor",)
+    assert _grid({**bent, "corridor": [0.5, 0.4, 0.3]}) is None  # 45 degrees: no one grid
+    assert _grid({**bent, "corridor": [None, 0.4, None]}) == pytest.approx(math.pi / 4)
 
 
 def test_the_box_costs_two_rows_per_interval_where_the_rows_cost_eight() -> None:
@@ -157,15 +172,53 @@ def test_a_binding_box_gives_the_plan_of_the_rows(monkeypatch: pytest.MonkeyPatc
     assert gap.max() < 1e-4
 
 
+@pytest.mark.parametrize("angle", [0.7, -2.0])
+def test_a_grid_turned_off_the_axes_is_solved_in_its_own_frame(angle: float) -> None:
+    """The dynamics and the rectangles do not change under a rotation: the NLP of the
+    turned route, solved in its grid's frame (the box there), gives the NLP's plan of the
+    route itself, turned; the waypoints are met exactly."""
+    narrow, _ = _narrow()
+    base = PlanProblem.from_request(narrow).resolved()
+    turned = PlanProblem.from_request(_rotated(narrow, angle)).resolved()
+    mesh = mesh_intervals(base)
+    outs = []
+    for p in (base, turned):
+        outs.append(
+            solve_span(
+                p,
+                initial_guess(p),
+                Span(0, len(mesh), mesh, fit=False),
+                w_time=1.0,
+                w_energy=0.0,
+                deadline=time.perf_counter() + 60.0,
+                cache=TranscriptionCache(),
+                counters=Counters(),
+            )
+        )
+    a, b = outs
+    assert a.ok and b.ok and a.sol is not None and b.sol is not None
+    assert a.sol.layout.families == b.sol.layout.families == ("corridor_box",)
+    assert b.run.iterations == a.run.iterations
+    c, s = math.cos(angle), math.sin(angle)
+    za, zb = a.sol.Z, b.sol.Z
+    assert np.abs(c * za[:, 0] - s * za[:, 1] - zb[:, 0]).max() < 1e-7
+    assert np.abs(s * za[:, 0] + c * za[:, 1] - zb[:, 1]).max() < 1e-7
+    assert np.abs(za[:, 2] + angle - zb[:, 2]).max() < 1e-7
+    assert np.abs(za[:, 3:] - zb[:, 3:]).max() < 1e-6
+    assert np.array_equal(b.sol.h > 0, a.sol.h > 0) and np.allclose(b.sol.h, a.sol.h, atol=1e-8)
+    ends = b.sol.Z[b.sol.layout.boundary_points()]
+    assert np.array_equal(ends[:, 0:2], [[w.x, w.y] for w in turned.waypoints])
+    assert b.dense["corridor"] <= 1 + DENSE_TOLERANCE
+
+
 @pytest.mark.parametrize("angle", [0.5, -2.0])
-def test_the_route_turned_off_the_axes_plans_no_shorter(angle: float) -> None:
-    """The dynamics and the rectangles do not change under a rotation, so the rows on the
-    turned route solve the box's NLP in other coordinates. IPOPT's path through them is
-    another one: some turns end in the same plan (0.5 rad: within 1e-9), others in a
-    neighbouring local optimum up to 0.02 % longer (-2.0 rad: +0.011 %); none shorter."""
+def test_the_turned_route_plans_as_the_route(angle: float) -> None:
+    """plan() on the turned route: the same plan, except that a route of equal segments
+    such as this one can tip a tie in where a repair puts its extra intervals
+    (:func:`planners.mesh.fit_to_bucket`) by a rounding, and end 0.01-0.02 % longer (-2.0
+    rad); never shorter."""
     narrow, _ = _narrow()
     _, box = _plan(narrow)
-    turned_problem, turned = _plan(_rotated(narrow, angle))
-    assert active_families(turned_problem) == ("corridor",)
+    _, turned = _plan(_rotated(narrow, angle))
     ratio = _checked(turned) / _checked(box)
     assert 1 - 1e-6 <= ratio <= 1 + 5e-4
