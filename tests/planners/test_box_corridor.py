@@ -178,6 +178,7 @@ def test_a_grid_turned_off_the_axes_is_solved_in_its_own_frame(angle: float) -> 
     turned route, solved in its grid's frame (the box there), gives the NLP's plan of the
     route itself, turned; the waypoints are met exactly."""
     narrow, _ = _narrow()
+    narrow["waypoints"][-1]["heading"] = 1.2  # a heading to turn as well
     base = PlanProblem.from_request(narrow).resolved()
     turned = PlanProblem.from_request(_rotated(narrow, angle)).resolved()
     mesh = mesh_intervals(base)
@@ -208,6 +209,7 @@ def test_a_grid_turned_off_the_axes_is_solved_in_its_own_frame(angle: float) -> 
     assert np.array_equal(b.sol.h > 0, a.sol.h > 0) and np.allclose(b.sol.h, a.sol.h, atol=1e-8)
     ends = b.sol.Z[b.sol.layout.boundary_points()]
     assert np.array_equal(ends[:, 0:2], [[w.x, w.y] for w in turned.waypoints])
+    assert ends[-1, 2] == pytest.approx(1.2 + angle, abs=1e-9)
     assert b.dense["corridor"] <= 1 + DENSE_TOLERANCE
 
 
