@@ -127,10 +127,16 @@ CONTAINER="$(buildah "${STORAGE[@]}" from --pull=never "$IMAGE")"
 # runtime stage has no compiler: model.native)
 buildah "${STORAGE[@]}" run --isolation chroot "$CONTAINER" -- python3 -c '
 from model.native import compiler
-from planners.transcription import FAMILIES, interval_functions
+from planners.native_build import family_sets
+from planners.transcription import COMMON_FAMILIES, interval_functions
 assert compiler() is None, "a C compiler in the runtime image"
-fns = interval_functions((*FAMILIES, "duration")).functions()
-assert all(f.is_a("External") for f in fns), [f.class_name() for f in fns]
+# the largest family sets (each corridor form with every limit) and the common ones
+sets = family_sets()
+largest = [f for f in sets if len(f) == max(map(len, sets))]
+for fams in [*largest, *COMMON_FAMILIES]:
+    for timed in ((), ("duration",)):
+        fns = interval_functions((*fams, *timed)).functions()
+        assert all(f.is_a("External") for f in fns), (fams, [f.class_name() for f in fns])
 from model.direct import COMPILED_SUBSTEPS, compiled_chains
 assert compiled_chains() == COMPILED_SUBSTEPS, "the RK4 chains are not compiled"
 print("[image-test] interval functions and RK4 chains: compiled libraries loaded, no compiler in the image")
