@@ -853,7 +853,7 @@ def warm_up(cache: TranscriptionCache | None = None) -> int:
     """Build the NLPs of every span size the planner uses for the common families (interval
     totals up to ``PREBUILT_INTERVALS``, :func:`planners.transcription.prebuild`), so that
     later requests only solve: what a service worker does before it takes requests (about
-    80 NLPs, 2-3 s). Returns the number built."""
+    120 NLPs for the three common family sets, 1-2 s). Returns the number built."""
     compiled_chains()  # the re-simulation's compiled RK4 (model.native), loaded or compiled
     return prebuild(cache or DEFAULT_CACHE, total_buckets(PREBUILT_INTERVALS))
 
