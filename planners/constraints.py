@@ -464,7 +464,7 @@ class BoxCorridor(Corridor):
     rows_at_points = False
 
     def active(self, problem: PlanProblem, *, use_corridor: bool = True) -> bool:
-        return use_corridor and problem.lanes() is not None and axis_aligned_lanes(problem)
+        return use_corridor and axis_aligned_lanes(problem)
 
     def point_bounds(
         self, problem: PlanProblem, layout: Layout

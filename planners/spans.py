@@ -238,11 +238,14 @@ def solve_span(
 
 
 def turned_state(z: FloatArray, angle: float) -> FloatArray:
-    """A collocation state (x, y, psi, V, omega, T_L, T_R) (7,) turned by ``angle`` [rad]
-    about the origin (as :meth:`PlanProblem.turned`): (x, y) rotated, psi + angle."""
+    """States (x, y, psi, ...) turned by ``angle`` [rad] about the origin (as
+    :meth:`PlanProblem.turned`): (x, y) rotated, psi + angle, the rest unchanged; ``z`` of
+    shape (..., k), k >= 3 (a collocation state (7,), or every point's states (P, 5))."""
     out = np.array(z, dtype=float)
     c, s = np.cos(angle), np.sin(angle)
-    out[0], out[1], out[2] = c * z[0] - s * z[1], s * z[0] + c * z[1], z[2] + angle
+    x, y = out[..., 0].copy(), out[..., 1].copy()
+    out[..., 0], out[..., 1] = c * x - s * y, s * x + c * y
+    out[..., 2] += angle
     return out
 
 
@@ -251,10 +254,7 @@ def turned_decision(layout: Layout, w: FloatArray, angle: float) -> FloatArray:
     [rad] (:func:`turned_state`); the torques, times and bookkeeping do not change."""
     out = np.array(w, dtype=float)
     si = layout.state_index
-    x, y = w[si[:, 0]], w[si[:, 1]]
-    c, s = np.cos(angle), np.sin(angle)
-    out[si[:, 0]], out[si[:, 1]] = c * x - s * y, s * x + c * y
-    out[si[:, 2]] = w[si[:, 2]] + angle
+    out[si] = turned_state(out[si], angle)
     return out
 
 

@@ -172,9 +172,6 @@ MESH_WEIGHT_MIN = 0.1
 DEADLINE_CHECK_EVERY = 5
 #: optional constraint families that add rows to g when present (the registry's)
 FAMILIES: tuple[str, ...] = tuple(PATH_FAMILIES)
-#: points of an interval where the path rows are imposed: its three Radau points, its middle
-#: (a family whose ``rows_at_points`` is False: the middle only)
-PATH_POINTS = 4
 N_DEFECTS = NS * DEGREE
 N_MESH_ROWS = 1
 N_RATE_ROWS = NU
@@ -192,8 +189,9 @@ def rows_per_radau_point(families: tuple[str, ...]) -> int:
 
 
 def path_row_count(families: tuple[str, ...]) -> int:
-    """Path rows of one interval: ``rows_per_radau_point`` at each of its three Radau
-    points, then ``rows_per_point`` at its midpoint."""
+    """Path rows of one interval, imposed at its three Radau points and its midpoint:
+    ``rows_per_radau_point`` at each Radau point, then ``rows_per_point`` at the midpoint
+    (a family whose ``rows_at_points`` is False has rows at the midpoint only)."""
     return DEGREE * rows_per_radau_point(families) + rows_per_point(families)
 
 
