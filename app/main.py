@@ -41,8 +41,13 @@ from app.services.robot import robot_info
 from app.workers.pool import WorkerPool
 from app.workers.protocol import Outcome, Task, WorkerConfig
 from model.srm import default_motor
+from planners.heap import keep_heap
 
 log = logging.getLogger("app.main")
+
+#: most C heap the service process touches at start [bytes] (planners.heap): a few long
+#: answers in flight (10 MB each for a 200-waypoint route), received and sent on
+SERVICE_RESIDENT_HEAP = 32 << 20
 
 TITLE = "srm-trajectory"
 VERSION = "1.0.0"
@@ -101,6 +106,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     )
     metrics.bind_pool(pool)
     app.state.pool = pool
+    # the answers' bytes (10 MB for a long route) pass through this process too
+    keep_heap(min(settings.resident_heap, SERVICE_RESIDENT_HEAP))
     await pool.start()
     # the profiles import the drive model once; do it off the event loop
     await asyncio.to_thread(robot_info)

@@ -52,6 +52,7 @@ from planners.checks import (
 from planners.fallback import stop_and_turn
 from planners.forked import Helper, can_fork, idle_cores
 from planners.guess import PathGuess, initial_guess
+from planners.heap import RESIDENT_BYTES, keep_heap
 from planners.mesh import (
     MAX_INTERVALS,
     bucket,
@@ -849,13 +850,19 @@ def _failure(
     )
 
 
-def warm_up(cache: TranscriptionCache | None = None) -> int:
+def warm_up(
+    cache: TranscriptionCache | None = None, *, resident_bytes: int = RESIDENT_BYTES
+) -> int:
     """Build the NLPs of every span size the planner uses for the common families (interval
     totals up to ``PREBUILT_INTERVALS``, :func:`planners.transcription.prebuild`), so that
     later requests only solve: what a service worker does before it takes requests (about
-    120 NLPs for the three common family sets, 1-2 s). Returns the number built."""
+    120 NLPs for the three common family sets, 1-2 s). Then keep the C heap's pages between
+    plans and touch ``resident_bytes`` of it (:func:`planners.heap.keep_heap`; this changes
+    the process's glibc malloc thresholds). Returns the number of NLPs built."""
     compiled_chains()  # the re-simulation's compiled RK4 (model.native), loaded or compiled
-    return prebuild(cache or DEFAULT_CACHE, total_buckets(PREBUILT_INTERVALS))
+    built = prebuild(cache or DEFAULT_CACHE, total_buckets(PREBUILT_INTERVALS))
+    keep_heap(resident_bytes)
+    return built
 
 
 __all__ = [

@@ -86,6 +86,15 @@ class Settings(BaseSettings):
         description="resident memory a worker may use while it runs a request [bytes]; beyond "
         "it the worker is replaced and the request answered 413 too_large (0: no limit)",
     )
+    resident_heap: int = Field(
+        default=64 << 20,
+        ge=0,
+        le=128 << 20,
+        description="C heap each worker touches once while it warms up and keeps mapped "
+        "between requests [bytes] (planners.heap: a request does not fault its pages in "
+        "again; the service process touches at most 32 MiB; 0: freed pages stay mapped, none "
+        "touched at start)",
+    )
     currents_max_duration: float = Field(
         default=300.0,
         ge=0.0,

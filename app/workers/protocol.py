@@ -25,6 +25,8 @@ class WorkerConfig:
     currents_parallel: bool = True
     #: resident memory a worker may use while it runs a task [bytes] (0: no limit)
     worker_memory: int = 0
+    #: C heap touched while warming up and kept between tasks [bytes] (planners.heap)
+    resident_heap: int = 64 << 20
     #: the motors of the service's profiles other than the default one, whose torque-speed
     #: envelopes (``limits.motor_envelope``, 2-7 s each) a worker computes while warming up
     profile_motors: tuple[MotorParams, ...] = ()

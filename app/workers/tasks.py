@@ -127,7 +127,7 @@ def warm_up(config: WorkerConfig) -> dict[str, Any]:
     if ok:
         try:
             # the NLPs of every span size for the common families: requests only solve
-            built = build_structures()
+            built = build_structures(resident_bytes=config.resident_heap)
         except Exception:
             log.exception("building the planner's NLPs raised")
     t2 = time.perf_counter()

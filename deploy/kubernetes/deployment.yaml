@@ -1,7 +1,8 @@
 # One pod: one uvicorn process with SRM_WORKERS solver worker processes inside.
-# CPU request = workers (a solve is one busy core); memory from the measured RSS (service
-# process ~180 MiB + per worker ~330 MiB with its prebuilt NLPs and the SRM kernels, 2 workers
-# about 850 MiB; SRM_WORKER_MEMORY caps each worker, docs/deploy.md).
+# CPU request = workers (a solve is one busy core); memory from the measured RSS under load
+# (service process ~215 MiB + per worker ~560 MiB with its prebuilt NLPs, the SRM kernels and
+# the C heap it keeps between requests, 2 workers about 1.35 GiB; SRM_WORKER_MEMORY caps each
+# worker, docs/deploy.md).
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -68,7 +69,7 @@ spec:
           resources:
             requests:
               cpu: "2"
-              memory: 1Gi
+              memory: 1536Mi
             limits:
               memory: 3Gi
           securityContext:
