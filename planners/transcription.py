@@ -781,6 +781,15 @@ IPOPT_OPTIONS: dict[str, Any] = {
     # refines when the residual asks for it): 10 % less time per iteration, the same
     # iterations on random warehouse routes (bench/README.md)
     "min_refinement_steps": 0,
+    # MUMPS's work space: 100 % over its estimate instead of IPOPT's 1000 %. The work space is
+    # allocated anew for each factorisation, and beyond glibc's mmap threshold (32 MiB at
+    # most, planners.heap) it comes from its own mapping whose every touched page faults in
+    # again: a 168-interval span of a power-limited route asked 37.7 MiB per factorisation
+    # and faulted 146 000 pages in 75 iterations (1.70 s; 1.29 s with 100 %, the same
+    # iterations). MUMPS never needed more on the fleet's and the general bench's routes,
+    # not even with 5 %; when it does, IPOPT doubles the percentage and factorises again
+    # (bench/README.md)
+    "mumps_mem_percent": 100,
     "print_level": 0,
     "sb": "yes",
     "max_wall_time": 600.0,
