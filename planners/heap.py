@@ -22,7 +22,6 @@ nothing.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 
 #: ``mallopt`` parameters of glibc's ``<malloc.h>``
 _M_TRIM_THRESHOLD = -1
@@ -46,8 +45,9 @@ _done = 0
 
 
 def _libc() -> ctypes.CDLL | None:
+    """The process's own symbols (its C library among them), if they include ``mallopt``."""
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
+        libc = ctypes.CDLL(None)
     except OSError:
         return None
     return libc if hasattr(libc, "mallopt") else None
