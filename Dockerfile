@@ -34,7 +34,7 @@ COPY tracking ./tracking
 COPY app ./app
 COPY examples ./examples
 RUN /opt/venv/bin/python -m compileall -q model planners tracking app \
-    && /opt/venv/bin/python -m planners.native_build /srv/native
+    && /opt/venv/bin/python -m planners.native_build /srv/native --jobs "$(nproc)"
 
 # ---- runtime: Debian's python3, the venv, the code, a non-root user -----------------------
 FROM ${BASE_IMAGE} AS runtime

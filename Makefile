@@ -13,7 +13,7 @@ NODE_STAMP := $(NODE_DIR)/node_modules/.installed-from-lock
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: venv test lint typecheck pytest lock bench clean serve openapi image-test bench-http
+.PHONY: venv test lint typecheck pytest lock bench clean serve openapi image-test bench-http native
 
 venv: $(STAMP)
 
@@ -35,7 +35,7 @@ $(NODE_STAMP): $(NODE_DIR)/package-lock.json
 	cd $(NODE_DIR) && npm ci --no-audit --no-fund
 	touch $@
 
-pytest: $(STAMP) $(NODE_STAMP)
+pytest: $(STAMP) $(NODE_STAMP) native
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 test: lint typecheck pytest
@@ -48,8 +48,15 @@ lock:
 
 # The HTTP service on http://$(HOST):$(PORT) (interactive docs at /docs): one uvicorn process
 # with the solver worker pool inside; settings from SRM_* variables (see app/core/config.py).
-serve: $(STAMP)
+serve: $(STAMP) native
 	HOST=$(HOST) PORT=$(PORT) $(PY) -m app
+
+# The planner's compiled C functions (model.native), every family set, where this machine's
+# planner loads them: about 30 s on two cores the first time, 2 s once they are there (so
+# that no request, test or bench compiles one on first use; no compiler: interpreted).
+NATIVE_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
+native: $(STAMP)
+	$(PY) -m planners.native_build --jobs $(NATIVE_JOBS) --optional
 
 # Regenerate the committed OpenAPI document from the app (tests fail when it is stale).
 openapi: $(STAMP)

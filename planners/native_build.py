@@ -1,44 +1,55 @@
 """Compile every interval library the transcription can use, and the RK4 chains of the
 re-simulation, into one directory.
 
-    python -m planners.native_build DIR
+    python -m planners.native_build [DIR] [--jobs N]
 
 What an image build runs (with a C compiler in its build stage only), so that its service
 loads compiled functions (:mod:`model.native`) and never compiles: each set of path
 families a problem can have (:func:`family_sets`), with and without the fixed-duration
-clock.
+clock. Without DIR it fills the directory a planner of this machine loads from
+(:func:`model.native.library_dir`): what ``make serve`` and ``make test`` run first, so that
+no request, test or bench compiles on first use (each library takes about 0.6 s to
+compile; all 96 about 60 s on one core the first time, a few seconds once they are there).
 """
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import os
-import sys
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from model.direct import COMPILED_SUBSTEPS, compiled_chains
-from model.native import compiler
+from model.native import compiler, library_dir
 from planners.constraints import BOX_CORRIDOR, CORRIDOR
 from planners.transcription import FAMILIES, interval_library
 
 
-def build_all(directory: Path) -> list[Path]:
+def build_all(directory: Path, jobs: int = 1) -> list[Path]:
     """Compile the RK4 chains and the interval functions of every family set into
-    ``directory`` (the module docstring); the interval libraries' paths."""
+    ``directory`` (the module docstring), those that are not there yet, in ``jobs``
+    processes; the interval libraries' paths."""
     os.environ["PLANNER_NATIVE_DIR"] = str(directory)
     os.environ["PLANNER_NATIVE"] = "auto"
     if compiler() is None:
         raise SystemExit("no C compiler found (set CC)")
     if compiled_chains() != COMPILED_SUBSTEPS:
         raise SystemExit("the RK4 chains were not built")
+    sets = [(*subset, *timed) for subset in family_sets() for timed in ((), ("duration",))]
+    if jobs > 1:
+        # forked workers inherit the environment set above (a library is written to a
+        # temporary file and renamed, so two compiling the same one cannot clash)
+        with ProcessPoolExecutor(jobs) as pool:
+            found = list(pool.map(interval_library, sets))
+    else:
+        found = [interval_library(families) for families in sets]
     out = []
-    for subset in family_sets():
-        for timed in ((), ("duration",)):
-            path = interval_library((*subset, *timed))
-            if path is None:
-                raise SystemExit(f"the interval library of {subset + timed} was not built")
-            out.append(path)
+    for families, path in zip(sets, found, strict=True):
+        if path is None:
+            raise SystemExit(f"the interval library of {families} was not built")
+        out.append(path)
     return out
 
 
@@ -57,12 +68,28 @@ def family_sets() -> list[tuple[str, ...]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    if len(args) != 1:
-        print("usage: python -m planners.native_build DIR", file=sys.stderr)
-        return 2
-    paths = build_all(Path(args[0]))
-    print(f"{len(set(paths))} interval libraries and {COMPILED_SUBSTEPS} RK4 chains in {args[0]}")
+    ap = argparse.ArgumentParser(prog="python -m planners.native_build", description=__doc__)
+    ap.add_argument(
+        "directory",
+        nargs="?",
+        type=Path,
+        default=None,
+        help="where to put the libraries (default: where this machine's planner loads them)",
+    )
+    ap.add_argument("--jobs", type=int, default=1, help="compiler processes (default 1)")
+    ap.add_argument(
+        "--optional",
+        action="store_true",
+        help="without a C compiler, say so and exit 0 (the planner then interprets the "
+        "functions: the same results, slower)",
+    )
+    args = ap.parse_args(argv)
+    directory = args.directory or library_dir()
+    if args.optional and compiler() is None:
+        print("no C compiler found (set CC): the planner's functions stay interpreted")
+        return 0
+    paths = build_all(directory, jobs=max(1, args.jobs))
+    print(f"{len(set(paths))} interval libraries and {COMPILED_SUBSTEPS} RK4 chains in {directory}")
     return 0
 
 

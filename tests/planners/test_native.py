@@ -11,6 +11,7 @@ import pytest
 
 from model import native
 from planners.native_build import build_all, family_sets
+from planners.native_build import main as native_build_main
 from planners.transcription import FAMILIES, NATIVE_NAME, interval_sx_functions
 
 needs_cc = pytest.mark.skipif(native.compiler() is None, reason="no C compiler")
@@ -115,10 +116,31 @@ def test_build_all_compiles_every_family_set(
     forms (2^6 - 2^4 = 48) x (free, fixed duration)."""
     monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))  # restored after build_all's
     monkeypatch.setenv("PLANNER_NATIVE", "auto")
-    paths = build_all(tmp_path / "lib")
+    # two compiler processes, as `make native` runs it
+    paths = build_all(tmp_path / "lib", jobs=2)
     assert len(family_sets()) == 2 ** len(FAMILIES) - 2 ** (len(FAMILIES) - 2) == 48
     assert len(set(paths)) == 2 * 48
     assert all(p.exists() and p.parent == tmp_path / "lib" for p in paths)
+    # a second run finds them all and compiles none (the files are not rewritten)
+    stamps = {p: p.stat().st_mtime_ns for p in paths}
+    assert build_all(tmp_path / "lib", jobs=1) == paths
+    assert all(p.stat().st_mtime_ns == stamps[p] for p in paths)
+
+
+def test_native_build_without_a_compiler_is_optional_only_when_asked(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`make native` (--optional) on a machine without a C compiler: a message and exit 0,
+    nothing written; without --optional it stops, as an image build must."""
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    # both restored after build_all's
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))
+    monkeypatch.setenv("PLANNER_NATIVE", "auto")
+    assert native_build_main([str(tmp_path / "lib"), "--optional"]) == 0
+    assert "no C compiler" in capsys.readouterr().out
+    assert not (tmp_path / "lib").exists()
+    with pytest.raises(SystemExit, match="no C compiler"):
+        native_build_main([str(tmp_path / "lib")])
 
 
 @needs_cc
