@@ -3,6 +3,7 @@ and every way of not having a library ends in the interpreted functions, never a
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import casadi as ca
@@ -10,6 +11,8 @@ import numpy as np
 import pytest
 
 from model import native
+from model.direct import COMPILED_SUBSTEPS
+from planners import native_build
 from planners.native_build import build_all, family_sets
 from planners.native_build import main as native_build_main
 from planners.transcription import FAMILIES, NATIVE_NAME, interval_sx_functions
@@ -130,8 +133,8 @@ def test_build_all_compiles_every_family_set(
 def test_native_build_without_a_compiler_is_optional_only_when_asked(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """`make native` (--optional) on a machine without a C compiler: a message and exit 0,
-    nothing written; without --optional it stops, as an image build must."""
+    """`make native` (--optional) on a machine without a C compiler, or with one that fails:
+    a message and exit 0; without --optional it stops, as an image build must."""
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     # both restored after build_all's
     monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))
@@ -140,6 +143,16 @@ def test_native_build_without_a_compiler_is_optional_only_when_asked(
     assert "no C compiler" in capsys.readouterr().out
     assert not (tmp_path / "lib").exists()
     with pytest.raises(SystemExit, match="no C compiler"):
+        native_build_main([str(tmp_path / "lib")])
+    # a compiler that fails (false(1) exits 1): the same two answers. The RK4 chains are
+    # taken as built: their loader is cached per process, and must not remember a failure
+    false = shutil.which("false")
+    assert false is not None
+    monkeypatch.setenv("CC", false)
+    monkeypatch.setattr(native_build, "compiled_chains", lambda: COMPILED_SUBSTEPS)
+    assert native_build_main([str(tmp_path / "lib"), "--optional"]) == 0
+    assert "not built" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="not built"):
         native_build_main([str(tmp_path / "lib")])
 
 
