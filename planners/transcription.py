@@ -785,10 +785,10 @@ IPOPT_OPTIONS: dict[str, Any] = {
     # allocated anew for each factorisation, and beyond glibc's mmap threshold (32 MiB at
     # most, planners.heap) it comes from its own mapping whose every touched page faults in
     # again: a 168-interval span of a power-limited route asked 37.7 MiB per factorisation
-    # and faulted 146 000 pages in 75 iterations (1.70 s; 1.29 s with 100 %, the same
-    # iterations). MUMPS never needed more on the fleet's and the general bench's routes,
-    # not even with 5 %; when it does, IPOPT doubles the percentage and factorises again
-    # (bench/README.md)
+    # and faulted 146 000 pages in 75 iterations (1.70 s; 1.29 s with 50 % and with 200 %,
+    # the same iterations; 4 faults with 100 %). MUMPS never needed more on the fleet's and
+    # the general bench's routes, not even with 5 %; when it does, IPOPT doubles the
+    # percentage and factorises again (bench/README.md)
     "mumps_mem_percent": 100,
     "print_level": 0,
     "sb": "yes",
