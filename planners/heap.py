@@ -22,6 +22,7 @@ nothing.
 from __future__ import annotations
 
 import ctypes
+from functools import cache
 
 #: ``mallopt`` parameters of glibc's ``<malloc.h>``
 _M_TRIM_THRESHOLD = -1
@@ -44,13 +45,20 @@ _BLOCK = 16 << 20
 _done = 0
 
 
+@cache
 def _libc() -> ctypes.CDLL | None:
-    """The process's own symbols (its C library among them), if they include ``mallopt``."""
+    """The process's own symbols (its C library among them), if they include ``mallopt``,
+    with ``malloc`` and ``free`` typed for pointers."""
     try:
         libc = ctypes.CDLL(None)
     except OSError:
         return None
-    return libc if hasattr(libc, "mallopt") else None
+    if not hasattr(libc, "mallopt"):
+        return None
+    libc.malloc.restype = ctypes.c_void_p
+    libc.malloc.argtypes = [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    return libc
 
 
 def keep_heap(resident_bytes: int = RESIDENT_BYTES) -> int:
@@ -67,9 +75,6 @@ def keep_heap(resident_bytes: int = RESIDENT_BYTES) -> int:
     want = min(max(0, resident_bytes), MAX_RESIDENT_BYTES)
     if want <= _done:
         return 0
-    libc.malloc.restype = ctypes.c_void_p
-    libc.malloc.argtypes = [ctypes.c_size_t]
-    libc.free.argtypes = [ctypes.c_void_p]
     blocks: list[int] = []
     try:
         for _ in range(-(-want // _BLOCK)):

@@ -85,15 +85,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     directory = args.directory or library_dir()
-    if args.optional and compiler() is None:
-        print("no C compiler found (set CC): the planner's functions stay interpreted")
-        return 0
     try:
         paths = build_all(directory, jobs=max(1, args.jobs))
     except SystemExit as exc:
         if not args.optional:
             raise
-        # a compiler that fails: the planner interprets what is missing, as it would anyway
+        # no compiler, or one that fails: the planner interprets what is missing, as it
+        # would anyway
         print(f"{exc}: the planner interprets the functions without a library")
         return 0
     print(f"{len(set(paths))} interval libraries and {COMPILED_SUBSTEPS} RK4 chains in {directory}")
