@@ -7,6 +7,7 @@ Waypoint positions, headings, stops and every limit enter the cached NLP of
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,6 +55,7 @@ def nlp_bounds(
     start: FloatArray | None = None,
     end: FloatArray | str = "goal",
     duration: float | None = None,
+    tighten: Mapping[str, FloatArray] | None = None,
 ) -> Bounds:
     """Bounds on w and on the rows g of :mod:`planners.transcription` for ``problem``.
 
@@ -72,6 +74,12 @@ def nlp_bounds(
     segment's bounds are the limits themselves (no margin), and the first interval's are
     widened by :data:`planners.problem.START_TOLERANCE` (as much as the start may exceed
     them).
+
+    ``tighten`` maps a family with path rows (:func:`planners.checks.row_families`) to a
+    factor per segment (S,), 0 < f <= 1, on its rows' bounds over that segment's intervals:
+    ``f limit keep`` at the path points, where the planner found the polynomial passing
+    the limit between them by the factor 1 / f after refining the mesh
+    (:func:`planners.solve._refine`).
 
     The bounds of each limit come from its family (:mod:`planners.constraints`): the
     simple bounds on z at every point and the rows of g of the active families at every
@@ -154,6 +162,9 @@ def nlp_bounds(
             if widen is not None and fam.widened:
                 # the first segment's limit rows untightened (docstring)
                 lo_k, hi_k = lo_k * widen, hi_k * widen
+            if tighten is not None and fam.name in tighten:
+                factor = np.asarray(tighten[fam.name], dtype=float)[layout.segment_of_interval()]
+                lo_k, hi_k = lo_k * factor, hi_k * factor
             lo_cols.append(lo_k)
             hi_cols.append(hi_k)
         per_family.append((np.column_stack(lo_cols), np.column_stack(hi_cols), fam.rows_at_points))

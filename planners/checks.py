@@ -10,7 +10,13 @@ import numpy as np
 from model.direct import interval_end_states, simulate_fixed_step
 from model.dynamics import FloatArray, state_derivative, wheel_torques_for
 from model.kinematics import motor_speeds, window_inconsistency
-from planners.constraints import CORRIDOR, MOTOR_TORQUE, POINT_FAMILIES, limit_samples
+from planners.constraints import (
+    CORRIDOR,
+    MOTOR_TORQUE,
+    POINT_FAMILIES,
+    PointFamily,
+    limit_samples,
+)
 from planners.problem import PlanProblem
 from planners.references import bounded_projection, quadrature_loads
 from planners.sampling import Solution
@@ -81,9 +87,38 @@ class SampleGrid:
         return cls(t, z, zdot)
 
 
+def row_families() -> tuple[PointFamily, ...]:
+    """The point families the NLP holds by rows of g at the path points only (the three
+    Radau points and the midpoint of each interval): ``motor_power`` and
+    ``lateral_acceleration``. Between those points their polynomials are bounded by nothing
+    (the families of simple bounds and hulls are bounded at every instant), so they are the
+    ones :func:`planners.solve` may tighten where refining the mesh did not hold them."""
+    return tuple(f for f in POINT_FAMILIES if f.path_rows_per_point() > 0)
+
+
+@dataclass(frozen=True)
+class DenseCheck:
+    """The limits on a dense grid: ``ratios`` max |row| / limit by limit name, ``bad`` the
+    segments where some limit is exceeded beyond DENSE_TOLERANCE, ``segment_ratios`` the
+    ratio per segment (S,) of each row family whose limit is given (:func:`row_families`,
+    by name), and ``others`` the segments of ``bad`` where a limit other than a row
+    family's is exceeded."""
+
+    ratios: dict[str, float]
+    bad: set[int]
+    segment_ratios: dict[str, FloatArray]
+    others: set[int]
+
+
 def dense_check(
     problem: PlanProblem, sol: Solution, grid: SampleGrid | None = None
 ) -> tuple[dict[str, float], set[int]]:
+    """(ratios, bad) of :func:`dense_limits`."""
+    out = dense_limits(problem, sol, grid)
+    return out.ratios, out.bad
+
+
+def dense_limits(problem: PlanProblem, sol: Solution, grid: SampleGrid | None = None) -> DenseCheck:
     """Dense limit ratios and the segments where a limit is exceeded beyond tolerance.
 
     The grid is 12 points per mesh interval and the output sample times (``grid``, when
@@ -110,17 +145,26 @@ def dense_check(
     # way its tau rounds
     vals[(tau < TORQUE_EDGE * (1.0 - 1e-9)) & (t > 0.0), torque] = 0.0
     ratios = limit_ratios(problem, vals)
-    bad: set[int] = set()
+    rows: set[int] = set()
+    others: set[int] = set()
     seg = segment_at(sol, t)
+    by_rows = row_families()
     for fam in POINT_FAMILIES:
         over = fam.exceeded(problem, vals[:, fam.columns], DENSE_TOLERANCE)
-        bad.update(int(s) for s in np.unique(seg[over]))
+        (rows if fam in by_rows else others).update(int(s) for s in np.unique(seg[over]))
+    per_segment: dict[str, FloatArray] = {}
+    for fam in by_rows:
+        bound = fam.bound(problem.limits)
+        if bound is not None:
+            r = np.zeros(sol.layout.n_segments)
+            np.maximum.at(r, seg, fam.magnitude(t, z, vals) / bound)
+            per_segment[fam.name] = r
     lanes = problem.lanes()
     if lanes is not None:
         used = lane_ratios(problem, z[:, 0:2], seg, lanes)
         ratios[CORRIDOR.name] = float(np.max(used))
-        bad.update(int(s) for s in np.unique(seg[used > 1 + DENSE_TOLERANCE]))
-    return ratios, bad
+        others.update(int(s) for s in np.unique(seg[used > 1 + DENSE_TOLERANCE]))
+    return DenseCheck(ratios, rows | others, per_segment, others)
 
 
 def segment_at(sol: Solution, t: FloatArray) -> np.ndarray:

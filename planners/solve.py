@@ -21,7 +21,10 @@ Steps:
    objective back (:func:`planners.mesh.mesh_gains`), get their intervals doubled and are
    planned again with one segment either side, from the plan's own state at the repaired
    span's first waypoint to its state at the last, so the rest of the plan stands. Up to
-   ``MAX_REFINEMENTS`` rounds; an optional repair that does not pay is discarded.
+   ``MAX_REFINEMENTS`` rounds; an optional repair that does not pay is discarded. Then,
+   where the power or the lateral acceleration (bounded at the path points only) still
+   passes its limit between the points, one more round with its bounds tightened there
+   (:func:`_tighten`).
 4. **Result.** Sampling, torque references (eq. 15) and their open-loop re-simulation
    (:mod:`planners.output`).
 
@@ -33,6 +36,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -42,8 +46,9 @@ from model.direct import compiled_chains
 from model.dynamics import FloatArray
 from planners.checks import (
     DENSE_TOLERANCE,
+    DenseCheck,
     SampleGrid,
-    dense_check,
+    dense_limits,
     drift_contributions,
     drift_tolerance,
     inconsistent_segments,
@@ -155,6 +160,9 @@ class _Assembly:
     gain_tried: set[int] = field(default_factory=set)
     refinements: int = 0
     cut_short: bool = False
+    #: factors (S,) on the bounds of the families with path rows, by name, where refining
+    #: did not hold them between the points (:func:`_tighten`)
+    tighten: dict[str, FloatArray] = field(default_factory=dict)
 
 
 def _worse(a: PlanStatus, b: PlanStatus) -> PlanStatus:
@@ -462,14 +470,26 @@ def _drifting_segments(problem: PlanProblem, sol: Solution, samples: PlanSamples
     return segments_holding_half(per_seg, 0.0)
 
 
-def _checks(problem: PlanProblem, sol: Solution) -> tuple[dict[str, float], set[int], PlanSamples]:
-    """Dense limit ratios, the segments failing a required check, and the samples."""
+@dataclass(frozen=True)
+class _Checked:
+    """A plan's checks: the dense limits (:class:`planners.checks.DenseCheck`), every
+    segment failing a required check, those failing one other than a row family's limit
+    between the points, and the samples."""
+
+    dense: DenseCheck
+    bad: set[int]
+    others: set[int]
+    samples: PlanSamples
+
+
+def _checks(problem: PlanProblem, sol: Solution) -> _Checked:
+    """Dense limits, the segments failing a required check, and the samples."""
     grid = SampleGrid.of(problem, sol)
-    dense, bad = dense_check(problem, sol, grid)
-    bad |= inconsistent_segments(problem, sol, grid)
+    dense = dense_limits(problem, sol, grid)
+    others = dense.others | inconsistent_segments(problem, sol, grid)
     samples = sample_plan(problem, sol, grid)
-    bad |= _drifting_segments(problem, sol, samples)
-    return dense, bad, samples
+    others |= _drifting_segments(problem, sol, samples)
+    return _Checked(dense, dense.bad | others, others, samples)
 
 
 def _clusters(segments: set[int], n_segments: int) -> list[tuple[int, int]]:
@@ -485,10 +505,18 @@ def _clusters(segments: set[int], n_segments: int) -> list[tuple[int, int]]:
     return out
 
 
-def _repair(ctx: _Context, asm: _Assembly, targets: set[int], optional: bool) -> None:
-    """Plan the spans around ``targets`` again with their intervals doubled (in place). A
-    fixed-duration plan is planned again whole: its objective trades time between all the
-    segments, which a span of fixed duration could not."""
+def _repair(
+    ctx: _Context,
+    asm: _Assembly,
+    targets: set[int],
+    optional: bool,
+    keep: AbstractSet[int] = frozenset(),
+) -> None:
+    """Plan the spans around ``targets`` again with their intervals doubled (in place),
+    except the segments of ``keep``, planned again on their own intervals with the bounds
+    :func:`_tighten` just tightened. A fixed-duration plan is planned again whole: its
+    objective trades time between all the segments, which a span of fixed duration could
+    not."""
     S = asm.sol.layout.n_segments
     spans = [(0, S)] if ctx.fixed else _clusters(targets, S)
     for first, last in spans:
@@ -498,11 +526,11 @@ def _repair(ctx: _Context, asm: _Assembly, targets: set[int], optional: bool) ->
         sol = asm.sol
         old = sol.layout.intervals[first:last]
         intervals = tuple(
-            bucket(min(2 * n, MAX_INTERVALS)) if first + i in targets else n
+            bucket(min(2 * n, MAX_INTERVALS)) if first + i in targets - keep else n
             for i, n in enumerate(old)
         )
         tried = {k for k in targets if first <= k < last}
-        if intervals == old:
+        if intervals == old and not tried & keep:
             asm.gain_tried |= tried
             continue
         part = sol.segments(first, last)
@@ -513,6 +541,7 @@ def _repair(ctx: _Context, asm: _Assembly, targets: set[int], optional: bool) ->
             start=None if first == 0 else sol.boundary_state(first),
             end="goal" if last == S else sol.boundary_state(last),
             duration=part.duration if ctx.fixed and (first, last) != (0, S) else None,
+            tighten={name: f[first:last] for name, f in asm.tighten.items()},
         )
         out = ctx.solve(span, guess_from_solution(part))
         if not out.ok:
@@ -532,14 +561,42 @@ def _repair(ctx: _Context, asm: _Assembly, targets: set[int], optional: bool) ->
         asm.status = _worse(asm.status, out.run.status)
 
 
+def _tighten(asm: _Assembly, checked: _Checked) -> set[int]:
+    """Tighten the bounds of each row family (:func:`planners.checks.row_families`) by its
+    ratio r_s on every segment s where its polynomial still passes the limit between the
+    points beyond DENSE_TOLERANCE (the factor f_s of ``asm.tighten`` becomes f_s / r_s);
+    return the segments tightened.
+
+    Why: the power and the lateral acceleration are bounded at the path points only, and
+    where a time-optimal plan drives one to a short peak, the NLP puts the peak between
+    two points and passes the limit there. Refining the mesh shrinks the gap between the
+    points, but the peak can sharpen with it: a random request (lateral acceleration 0.77
+    m/s^2, an S-bend into a stop) passed it by 1.47, 2.15, 0.18 and 0.13 % on 6, 12, 24
+    and 48 intervals of its segment. Holding the points at f_s = 1 / r_s of the bound
+    lowers the peak by about the same factor, at a cost in duration of at most r_s - 1 of
+    the time the segment rides that limit (bench/README.md)."""
+    out: set[int] = set()
+    S = asm.sol.layout.n_segments
+    for name, r in checked.dense.segment_ratios.items():
+        over = r > 1.0 + DENSE_TOLERANCE
+        if np.any(over):
+            f = asm.tighten.setdefault(name, np.ones(S))
+            f[over] /= r[over]
+            out.update(int(k) for k in np.flatnonzero(over))
+    return out
+
+
 def _refine(
     ctx: _Context, asm: _Assembly, refine_gain: bool
 ) -> tuple[dict[str, float], PlanSamples]:
     """Checks and local repairs (module docstring, step 3); the final dense ratios and
-    samples."""
+    samples. When the rounds are spent and a row family still passes its limit between the
+    points, one more round plans those segments again on their own mesh with its bounds
+    tightened there (:func:`_tighten`)."""
     problem = ctx.problem
     for _ in range(MAX_REFINEMENTS):
-        dense, bad, samples = _checks(problem, asm.sol)
+        checked = _checks(problem, asm.sol)
+        bad = checked.bad
         optional = False
         if not bad and refine_gain:
             gains = asm.gains.copy()
@@ -547,16 +604,25 @@ def _refine(
             bad = mesh_limited_segments(gains, ctx.merit(asm.sol))
             optional = True
         if not bad:
-            return dense, samples
+            return checked.dense.ratios, checked.samples
         if time.perf_counter() > ctx.deadline:
             asm.cut_short = True
-            return dense, samples
+            return checked.dense.ratios, checked.samples
         asm.refinements += 1
         _repair(ctx, asm, bad, optional)
         if asm.cut_short:
             break
-    dense, _, samples = _checks(problem, asm.sol)
-    return dense, samples
+    checked = _checks(problem, asm.sol)
+    if asm.cut_short or time.perf_counter() > ctx.deadline:
+        return checked.dense.ratios, checked.samples
+    tightened = _tighten(asm, checked)
+    if not tightened:
+        return checked.dense.ratios, checked.samples
+    asm.refinements += 1
+    # a tightened segment that fails another check too gets its intervals doubled as well
+    _repair(ctx, asm, tightened, False, keep=tightened - checked.others)
+    checked = _checks(problem, asm.sol)
+    return checked.dense.ratios, checked.samples
 
 
 def _diagnose(ctx: _Context, failed: SpanOutcome) -> Diagnosis:
@@ -810,9 +876,10 @@ def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...
             rest = stop_and_turn(subproblem(problem, cut.at, S), start_heading=psi)
             sol = Solution.concatenate([cut.reached, rest])
             where = f"at waypoint {cut.at} of {S}; from there the plan"
-        dense, bad, samples = _checks(problem, sol)
+        checked = _checks(problem, sol)
     except (ValueError, ArithmeticError):
         return failed
+    dense, bad, samples = checked.dense.ratios, checked.bad, checked.samples
     worst = max(dense.values(), default=0.0)
     if not np.isfinite(samples.resim_errors).all() or not worst <= 1 + DENSE_TOLERANCE:
         return failed

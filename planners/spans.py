@@ -99,6 +99,9 @@ class Span:
     duration: float | None = None
     #: add intervals to reach one of a few totals (:func:`planners.mesh.fit_to_bucket`)
     fit: bool = True
+    #: the factor per segment of the span (last - first,) on the bounds of a family with
+    #: path rows, by family name (``tighten`` of :func:`planners.bounds.nlp_bounds`)
+    tighten: dict[str, FloatArray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if len(self.intervals) != self.last - self.first:
@@ -212,6 +215,7 @@ def solve_span(
         start=None if span.start is None else turned_state(span.start, turn),
         end=span.end if isinstance(span.end, str) else turned_state(span.end, turn),
         duration=span.duration,
+        tighten=span.tighten or None,
     )
     w0 = initial_decision(layout, guess)
     w0 = np.clip(turned_decision(layout, w0, turn) if turn else w0, b.lbw, b.ubw)
