@@ -78,7 +78,13 @@ from planners.spans import (
     solve_span,
     subproblem,
 )
-from planners.transcription import DEFAULT_CACHE, TranscriptionCache, WarmStart, prebuild
+from planners.transcription import (
+    DEFAULT_CACHE,
+    MeshHint,
+    TranscriptionCache,
+    WarmStart,
+    prebuild,
+)
 
 MAX_REFINEMENTS = 3
 DEFAULT_TIME_LIMIT = 60.0
@@ -783,7 +789,10 @@ def plan(
         problem
     )
     hint_key = problem.model_dump_json()
-    hint = cache.mesh_hint(hint_key)
+    remembered = cache.mesh_hint(hint_key)
+    hint = remembered.intervals if remembered is not None else None
+    #: the bounds the refinement of the same request tightened (:func:`_tighten`)
+    tighten = {k: np.array(v) for k, v in remembered.tighten.items()} if remembered else {}
     mesh = hint or mesh_intervals(problem)
     fixed = problem.duration is not None
     # the optimisation stops early enough to leave the result its own time
@@ -799,10 +808,11 @@ def plan(
     if hint is not None and (warm is not None or sum(hint) <= REPEAT_WHOLE_INTERVALS):
         # a repeat: the whole route as one NLP on the mesh the first call ended on, from
         # the converged point of the last repeat when there is one
-        whole = ctx.solve(Span(0, len(hint), hint, fit=False), guess, warm=warm)
+        span = Span(0, len(hint), hint, fit=False, tighten=tighten)
+        whole = ctx.solve(span, guess, warm=warm)
         if whole.ok:
             assert whole.sol is not None
-            first = _Assembly(whole.sol, whole.run.status, whole.gains)
+            first = _Assembly(whole.sol, whole.run.status, whole.gains, tighten=tighten)
         else:
             whole = None
     if first is None and processes != 1 and can_fork():
@@ -817,7 +827,13 @@ def plan(
     # a remembered mesh is where the same request's refinement ended: do not try again the
     # optional refinements for optimality that it already settled
     dense, samples = _refine(ctx, asm, refine_gain=hint is None)
-    cache.remember_mesh(hint_key, asm.sol.layout.intervals)
+    cache.remember_mesh(
+        hint_key,
+        MeshHint(
+            asm.sol.layout.intervals,
+            {k: tuple(float(x) for x in f) for k, f in asm.tighten.items()},
+        ),
+    )
     if whole is not None and asm.refinements == 0 and whole.run.lam_x is not None:
         assert whole.run.lam_g is not None and whole.sol is not None
         key = whole.sol.layout.key

@@ -859,6 +859,16 @@ def build(layout: Layout, warm: bool = False) -> Transcription:
     return tr
 
 
+@dataclass(frozen=True)
+class MeshHint:
+    """Where a request's refinement ended: the intervals per segment and the factors (S,)
+    on the bounds of the families with path rows that it tightened, by family name
+    (:func:`planners.solve._tighten`)."""
+
+    intervals: tuple[int, ...]
+    tighten: dict[str, tuple[float, ...]] = field(default_factory=dict)
+
+
 class TranscriptionCache:
     """LRU cache of built solvers keyed by :attr:`Layout.key` (thread-safe), with what a
     repeat of a request can reuse: its final mesh and a converged primal-dual point."""
@@ -870,7 +880,7 @@ class TranscriptionCache:
         self.builds = 0
         #: refined mesh of a request (keyed by the problem's JSON): the same request again
         #: starts there and does not pay the refinement solves a second time
-        self._hints: OrderedDict[str, tuple[int, ...]] = OrderedDict()
+        self._hints: OrderedDict[str, MeshHint] = OrderedDict()
         #: a request's converged NLP on that mesh, to start a repeat from
         self._warm: OrderedDict[str, WarmStart] = OrderedDict()
 
@@ -890,15 +900,15 @@ class TranscriptionCache:
                 self._items.popitem(last=False)
         return tr, False
 
-    def mesh_hint(self, key: str) -> tuple[int, ...] | None:
+    def mesh_hint(self, key: str) -> MeshHint | None:
         """The refined mesh remembered for ``key``, if any."""
         with self._lock:
             return self._hints.get(key)
 
-    def remember_mesh(self, key: str, intervals: tuple[int, ...]) -> None:
+    def remember_mesh(self, key: str, hint: MeshHint) -> None:
         """Remember the refined mesh of a request (bounded LRU of HINTS_SIZE entries)."""
         with self._lock:
-            self._hints[key] = intervals
+            self._hints[key] = hint
             self._hints.move_to_end(key)
             while len(self._hints) > HINTS_SIZE:
                 self._hints.popitem(last=False)

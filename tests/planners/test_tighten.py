@@ -109,14 +109,26 @@ def test_nlp_bounds_tightens_one_family_on_its_segments_only() -> None:
 def test_a_peak_between_points_is_held(
     request_: dict[str, Any], family: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """With the tightening the plan holds the limit on the dense check and is ``optimal``;
-    without it (the control) the same request ends ``acceptable``, the limit passed beyond
-    the dense tolerance and named. The tightening costs under 0.05 % of the duration."""
+    """With the tightening the plan holds the limit on the dense check and is ``optimal``,
+    and so is a repeat of it, in one solve; without it (the control) the same request ends
+    ``acceptable``, the limit passed beyond the dense tolerance and named. The tightening
+    costs under 0.05 % of the duration."""
     problem = PlanProblem.from_request(request_)
-    held = plan(problem, cache=TranscriptionCache())
+    cache = TranscriptionCache()
+    held = plan(problem, cache=cache)
     assert held.status is PlanStatus.optimal, held.message
     assert held.verification is not None and held.duration is not None
     assert held.verification.dense_limit_ratios[family] <= 1.0 + DENSE_TOLERANCE
+
+    # a repeat starts from the mesh and the bounds the first call ended on: one solve of
+    # the whole route on them, which the local repairs' plan may leave a little behind
+    again = plan(problem, cache=cache)
+    assert again.status is PlanStatus.optimal, again.message
+    assert again.solver.solves == 1 and again.solver.refinements == 0
+    assert again.verification is not None
+    assert again.verification.dense_limit_ratios[family] <= 1.0 + DENSE_TOLERANCE
+    assert again.duration is not None
+    assert held.duration * (1 - 2e-3) <= again.duration <= held.duration * (1 + 1e-5)
 
     monkeypatch.setattr(solve_module, "_tighten", lambda asm, checked: set())
     passed = plan(problem, cache=TranscriptionCache())
