@@ -21,7 +21,8 @@ Steps:
    objective back (:func:`planners.mesh.mesh_gains`), get their intervals doubled and are
    planned again with one segment either side, from the plan's own state at the repaired
    span's first waypoint to its state at the last, so the rest of the plan stands. Up to
-   ``MAX_REFINEMENTS`` rounds; an optional repair that does not pay is discarded. Then,
+   ``MAX_REFINEMENTS`` rounds; an optional repair that does not pay is discarded, a long
+   span is planned in overlapping pieces and a repair solve is capped in iterations. Then,
    where the power or the lateral acceleration (bounded at the path points only) still
    passes its limit between the points, one more round with its bounds tightened there
    (:func:`_tighten`).
@@ -87,6 +88,17 @@ from planners.transcription import (
 )
 
 MAX_REFINEMENTS = 3
+#: a repair's span is cut into pieces of at most this many intervals (after doubling),
+#: planned one after the other, so that a repair costs what windows cost: linear in the
+#: route (an NLP of 494 intervals took 108 iterations at 57 ms, two of about 250 would
+#: take about 50 at 25 ms each; bench/README.md)
+REPAIR_MAX_INTERVALS = 240
+#: segments a piece of a cut repair reaches past its cut (:func:`_repair_spans`)
+REPAIR_OVERLAP_SEGMENTS = 2
+#: a repair's IPOPT solve stops after this many iterations (status iteration_limit; the
+#: plan keeps its old part): successful repairs take 15-110, while a repair whose fixed
+#: end states leave no feasible plan took up to 713 before IPOPT declared it infeasible
+REPAIR_MAX_ITERATIONS = 150
 DEFAULT_TIME_LIMIT = 60.0
 #: a route whose mesh has more intervals is planned in windows of about this many
 WINDOW_INTERVALS = 120
@@ -169,6 +181,8 @@ class _Assembly:
     #: factors (S,) on the bounds of the families with path rows, by name, where refining
     #: did not hold them between the points (:func:`_tighten`)
     tighten: dict[str, FloatArray] = field(default_factory=dict)
+    #: repairs that failed (first, last, intervals, tightening), not tried again
+    failed: set[tuple[Any, ...]] = field(default_factory=set)
 
 
 def _worse(a: PlanStatus, b: PlanStatus) -> PlanStatus:
@@ -511,6 +525,32 @@ def _clusters(segments: set[int], n_segments: int) -> list[tuple[int, int]]:
     return out
 
 
+def _repair_spans(
+    spans: list[tuple[int, int]], intervals: tuple[int, ...], targets: AbstractSet[int]
+) -> list[tuple[int, int]]:
+    """``spans`` (first, last waypoint) cut where their ``intervals`` (the new count of
+    each of the route's segments) would sum to more than REPAIR_MAX_INTERVALS: at the last
+    waypoint before that whose segments either side are not ``targets``, else right there.
+    The pieces are planned one after the other, each from the plan's state at its first
+    waypoint to its state at its last, as the spans are; a piece reaches
+    REPAIR_OVERLAP_SEGMENTS past its cut, so that the state at the cut, where the next piece
+    begins, is one it optimised, not the old plan's (as the windows of the first plan do)."""
+    out: list[tuple[int, int]] = []
+    for first, last in spans:
+        a, total, quiet = first, 0, None
+        for k in range(first, last):
+            if total + intervals[k] > REPAIR_MAX_INTERVALS and k > a:
+                cut = quiet if quiet is not None else k
+                out.append((a, min(last, cut + REPAIR_OVERLAP_SEGMENTS)))
+                a, quiet = cut, None
+                total = sum(intervals[a:k])
+            total += intervals[k]
+            if k + 1 < last and k not in targets and k + 1 not in targets:
+                quiet = k + 1
+        out.append((a, last))
+    return out
+
+
 def _repair(
     ctx: _Context,
     asm: _Assembly,
@@ -522,21 +562,26 @@ def _repair(
     except the segments of ``keep``, planned again on their own intervals with the bounds
     :func:`_tighten` just tightened. A fixed-duration plan is planned again whole: its
     objective trades time between all the segments, which a span of fixed duration could
-    not."""
+    not. Spans longer than REPAIR_MAX_INTERVALS are planned in pieces
+    (:func:`_repair_spans`); each solve stops after REPAIR_MAX_ITERATIONS, and a repair that
+    failed is not tried again."""
     S = asm.sol.layout.n_segments
-    spans = [(0, S)] if ctx.fixed else _clusters(targets, S)
+    new = tuple(
+        bucket(min(2 * n, MAX_INTERVALS)) if k in targets - keep else n
+        for k, n in enumerate(asm.sol.layout.intervals)
+    )
+    spans = [(0, S)] if ctx.fixed else _repair_spans(_clusters(targets, S), new, targets)
     for first, last in spans:
         if time.perf_counter() > ctx.deadline:
             asm.cut_short = True
             return
         sol = asm.sol
         old = sol.layout.intervals[first:last]
-        intervals = tuple(
-            bucket(min(2 * n, MAX_INTERVALS)) if first + i in targets - keep else n
-            for i, n in enumerate(old)
-        )
+        intervals = new[first:last]
         tried = {k for k in targets if first <= k < last}
-        if intervals == old and not tried & keep:
+        tighten = {name: f[first:last] for name, f in asm.tighten.items()}
+        key = (first, last, intervals, tuple((k, v.tobytes()) for k, v in sorted(tighten.items())))
+        if (intervals == old and not tried & keep) or key in asm.failed:
             asm.gain_tried |= tried
             continue
         part = sol.segments(first, last)
@@ -547,11 +592,12 @@ def _repair(
             start=None if first == 0 else sol.boundary_state(first),
             end="goal" if last == S else sol.boundary_state(last),
             duration=part.duration if ctx.fixed and (first, last) != (0, S) else None,
-            tighten={name: f[first:last] for name, f in asm.tighten.items()},
+            tighten=tighten,
         )
-        out = ctx.solve(span, guess_from_solution(part))
+        out = ctx.solve(span, guess_from_solution(part), max_iterations=REPAIR_MAX_ITERATIONS)
         if not out.ok:
             asm.gain_tried |= tried
+            asm.failed.add(key)
             continue
         assert out.sol is not None
         if optional and (out.bad or ctx.merit(out.sol) >= ctx.merit(part)):

@@ -134,9 +134,11 @@ def subproblem(problem: PlanProblem, first: int, last: int) -> PlanProblem:
 def _solve_once(
     tr: Transcription, w0: FloatArray, lbw: FloatArray, ubw: FloatArray,
     lbg: FloatArray, ubg: FloatArray, q: FloatArray, deadline: float,
-    warm: WarmStart | None = None,
+    warm: WarmStart | None = None, max_iterations: int | None = None,
 ) -> Run:  # fmt: skip
     tr.deadline[0] = deadline
+    tr.deadline[1] = float("inf") if max_iterations is None else float(max_iterations)
+    tr.deadline[2] = 0.0
     t0 = time.perf_counter()
     if warm is None:
         res = tr.solver(x0=w0, p=q, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
@@ -150,8 +152,10 @@ def _solve_once(
     stats = tr.solver.stats()
     rs = str(stats.get("return_status", "unknown"))
     status = _STATUS.get(rs, PlanStatus.solver_failure)
-    if rs == "User_Requested_Stop" and time.perf_counter() > deadline:
-        status = PlanStatus.time_limit
+    if rs == "User_Requested_Stop":
+        # the callback stopped it: the deadline, or else this solve's iteration cap
+        past = time.perf_counter() > deadline
+        status = PlanStatus.time_limit if past else PlanStatus.iteration_limit
     w = np.asarray(res["x"], dtype=float).ravel()
     if status.ok and not np.all(np.isfinite(w)):
         status = PlanStatus.solver_failure
@@ -177,6 +181,7 @@ def solve_span(
     torque_scale: float = 1.0,
     check: bool = True,
     warm: WarmStart | None = None,
+    max_iterations: int | None = None,
 ) -> SpanOutcome:
     """Solve ``span`` of ``problem`` from ``guess`` (the span's own, its clock at 0).
 
@@ -184,6 +189,8 @@ def solve_span(
     guess's own. With ``check`` the solution gets the dense limit check and the kinematic
     consistency check (:mod:`planners.checks`), and the mesh gains are estimated. ``warm``:
     start from this converged point of the same NLP (a repeat) instead of the guess.
+    ``max_iterations``: stop IPOPT after about this many iterations (a multiple of
+    :data:`planners.transcription.DEADLINE_CHECK_EVERY`; status ``iteration_limit``).
     """
     sub = subproblem(problem, span.first, span.last)
     fixed = span.duration is not None or problem.duration is not None
@@ -219,7 +226,7 @@ def solve_span(
     )
     w0 = initial_decision(layout, guess)
     w0 = np.clip(turned_decision(layout, w0, turn) if turn else w0, b.lbw, b.ubw)
-    run = _solve_once(tr, w0, b.lbw, b.ubw, b.lbg, b.ubg, q, deadline, warm)
+    run = _solve_once(tr, w0, b.lbw, b.ubw, b.lbg, b.ubg, q, deadline, warm, max_iterations)
     counters.add(run, 0.0 if cached else tr.build_seconds, cached)
     sol = None
     if run.status.ok:

@@ -478,11 +478,16 @@ class Transcription:
     solver: ca.Function
     build_seconds: float
     solves: int = 0
-    deadline: list[float] = field(default_factory=lambda: [float("inf")])
+    #: what the iteration callback reads: [wall-clock deadline (perf_counter s), iteration
+    #: cap of this solve, iterations counted so far] (:class:`_DeadlineCallback`)
+    deadline: list[float] = field(default_factory=lambda: [float("inf"), float("inf"), 0.0])
 
 
 class _DeadlineCallback(ca.Callback):
-    """IPOPT iteration callback that asks IPOPT to stop once a wall-clock deadline passes."""
+    """IPOPT iteration callback that asks IPOPT to stop once a wall-clock deadline passes or
+    a solve's own iteration cap is reached. ``deadline`` is the transcription's
+    [deadline, cap, counted]: called every DEADLINE_CHECK_EVERY iterations, the callback
+    adds that many to ``counted`` (which the caller zeroes before each solve)."""
 
     def __init__(self, name: str, n_w: int, n_g: int, n_q: int, deadline: list[float]) -> None:
         ca.Callback.__init__(self)
@@ -509,7 +514,9 @@ class _DeadlineCallback(ca.Callback):
         )
 
     def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
-        return [ca.DM(1 if time.perf_counter() > self._deadline[0] else 0)]
+        d = self._deadline
+        d[2] += DEADLINE_CHECK_EVERY
+        return [ca.DM(1 if time.perf_counter() > d[0] or d[2] >= d[1] else 0)]
 
 
 @dataclass(frozen=True)
@@ -828,7 +835,7 @@ def build(layout: Layout, warm: bool = False) -> Transcription:
     with :data:`WARM_START_OPTIONS`, for starting from a :class:`WarmStart`."""
     t0 = time.perf_counter()
     ex = _expressions(layout)
-    deadline = [float("inf")]
+    deadline = [float("inf"), float("inf"), 0.0]
     cb = _DeadlineCallback(
         f"deadline_{layout.n_intervals}_{id(deadline)}",
         layout.n_w,
