@@ -90,8 +90,8 @@ from planners.transcription import (
 MAX_REFINEMENTS = 3
 #: a repair's span is cut into pieces of at most this many intervals (after doubling),
 #: planned one after the other, so that a repair costs what windows cost: linear in the
-#: route (an NLP of 494 intervals took 108 iterations at 57 ms, two of about 250 would
-#: take about 50 at 25 ms each; bench/README.md)
+#: route (general route 711, 50 waypoints: one repair NLP of 494 intervals took 108
+#: iterations at 57 ms; in pieces its whole plan took 8 s instead of 31; bench/README.md)
 REPAIR_MAX_INTERVALS = 240
 #: segments a piece of a cut repair reaches past its cut (:func:`_repair_spans`)
 REPAIR_OVERLAP_SEGMENTS = 2
@@ -528,26 +528,35 @@ def _clusters(segments: set[int], n_segments: int) -> list[tuple[int, int]]:
 def _repair_spans(
     spans: list[tuple[int, int]], intervals: tuple[int, ...], targets: AbstractSet[int]
 ) -> list[tuple[int, int]]:
-    """``spans`` (first, last waypoint) cut where their ``intervals`` (the new count of
-    each of the route's segments) would sum to more than REPAIR_MAX_INTERVALS: at the last
-    waypoint before that whose segments either side are not ``targets``, else right there.
+    """``spans`` (first, last waypoint) cut into pieces of at most REPAIR_MAX_INTERVALS of
+    their ``intervals`` (the new count of each of the route's segments; a single segment
+    over it is a piece of its own). Consecutive pieces overlap by REPAIR_OVERLAP_SEGMENTS
+    (fewer where a piece has fewer segments): a piece reaches that far past the waypoint
+    where the next one begins, so that the next one starts from a state it optimised (as
+    the windows of the first plan do). That waypoint is the last one, among those the
+    overlap allows, whose segments either side are not ``targets``, where there is one.
     The pieces are planned one after the other, each from the plan's state at its first
-    waypoint to its state at its last, as the spans are; a piece reaches
-    REPAIR_OVERLAP_SEGMENTS past its cut, so that the state at the cut, where the next piece
-    begins, is one it optimised, not the old plan's (as the windows of the first plan do)."""
+    waypoint to its state at its last, as the spans are."""
     out: list[tuple[int, int]] = []
     for first, last in spans:
-        a, total, quiet = first, 0, None
-        for k in range(first, last):
-            if total + intervals[k] > REPAIR_MAX_INTERVALS and k > a:
-                cut = quiet if quiet is not None else k
-                out.append((a, min(last, cut + REPAIR_OVERLAP_SEGMENTS)))
-                a, quiet = cut, None
-                total = sum(intervals[a:k])
-            total += intervals[k]
-            if k + 1 < last and k not in targets and k + 1 not in targets:
-                quiet = k + 1
-        out.append((a, last))
+        a = first
+        while True:
+            # the longest piece from a within the cap (at least one segment)
+            e, total = a, 0
+            while e < last and (e == a or total + intervals[e] <= REPAIR_MAX_INTERVALS):
+                total += intervals[e]
+                e += 1
+            if e == last:
+                out.append((a, last))
+                break
+            overlap = min(REPAIR_OVERLAP_SEGMENTS, e - a - 1)
+            cut = e - overlap
+            for c in range(e - overlap, a, -1):
+                if c - 1 not in targets and c not in targets:
+                    cut = c
+                    break
+            out.append((a, cut + overlap))
+            a = cut
     return out
 
 

@@ -38,29 +38,34 @@ def test_a_short_span_is_not_cut() -> None:
 
 
 def test_a_long_span_is_cut_into_overlapping_pieces_within_the_cap() -> None:
-    """Pieces cover the span, start where the last one's cut was, reach
-    REPAIR_OVERLAP_SEGMENTS past it, and hold at most REPAIR_MAX_INTERVALS before it."""
+    """Pieces cover the span, each within REPAIR_MAX_INTERVALS, each starting at a waypoint
+    the last one reaches REPAIR_OVERLAP_SEGMENTS past."""
     rng = np.random.default_rng(3)
     intervals = tuple(int(n) for n in rng.integers(8, 129, size=40))
     targets = {int(k) for k in rng.choice(40, size=25, replace=False)}
     pieces = _repair_spans([(0, 40)], intervals, targets)
     assert len(pieces) > 1
     assert pieces[0][0] == 0 and pieces[-1][1] == 40
+    for a, b in pieces:
+        assert sum(intervals[a:b]) <= REPAIR_MAX_INTERVALS
     for (a, b), (c, d) in itertools.pairwise(pieces):
         assert a < c < b <= d
-        assert b == min(40, c + REPAIR_OVERLAP_SEGMENTS)
-        assert sum(intervals[a:c]) <= REPAIR_MAX_INTERVALS
-    a, b = pieces[-1]
-    assert sum(intervals[a:b]) <= REPAIR_MAX_INTERVALS
+        assert b - c == min(REPAIR_OVERLAP_SEGMENTS, b - a - 1)
 
 
 def test_a_cut_prefers_a_waypoint_between_two_quiet_segments() -> None:
-    """With 100 intervals a segment, the cap falls inside segment 2; waypoint 1 has a target
-    on one side, waypoint 2 on neither: the cut is there."""
-    intervals = (100,) * 6
-    pieces = _repair_spans([(0, 6)], intervals, {0, 3, 4, 5})
-    assert pieces[0] == (0, 2 + REPAIR_OVERLAP_SEGMENTS)
-    assert pieces[1][0] == 2
+    """60 intervals a segment: a piece holds 4 segments, so the next starts at waypoint 2
+    at the latest; waypoint 2 has target segment 2 after it, waypoint 1 neither side: the
+    next piece starts at waypoint 1 and this one reaches two segments past it."""
+    intervals = (60,) * 8
+    pieces = _repair_spans([(0, 8)], intervals, {2, 3, 6})
+    assert pieces[0] == (0, 1 + REPAIR_OVERLAP_SEGMENTS)
+    assert pieces[1][0] == 1
+
+
+def test_a_segment_over_the_cap_is_a_piece_of_its_own() -> None:
+    intervals = (128, 128, 128)
+    assert _repair_spans([(0, 3)], intervals, {0, 1, 2}) == [(0, 1), (1, 2), (2, 3)]
 
 
 def test_solve_span_stops_at_its_iteration_cap() -> None:
