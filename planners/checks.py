@@ -145,13 +145,15 @@ def dense_limits(problem: PlanProblem, sol: Solution, grid: SampleGrid | None = 
     # way its tau rounds
     vals[(tau < TORQUE_EDGE * (1.0 - 1e-9)) & (t > 0.0), torque] = 0.0
     ratios = limit_ratios(problem, vals)
-    rows: set[int] = set()
-    others: set[int] = set()
     seg = segment_at(sol, t)
     by_rows = row_families()
+    others: set[int] = set()
     for fam in POINT_FAMILIES:
-        over = fam.exceeded(problem, vals[:, fam.columns], DENSE_TOLERANCE)
-        (rows if fam in by_rows else others).update(int(s) for s in np.unique(seg[over]))
+        if fam not in by_rows:
+            over = fam.exceeded(problem, vals[:, fam.columns], DENSE_TOLERANCE)
+            others.update(int(s) for s in np.unique(seg[over]))
+    # the row families' ratio per segment, and from it where they exceed
+    rows: set[int] = set()
     per_segment: dict[str, FloatArray] = {}
     for fam in by_rows:
         bound = fam.bound(problem.limits)
@@ -159,6 +161,7 @@ def dense_limits(problem: PlanProblem, sol: Solution, grid: SampleGrid | None = 
             r = np.zeros(sol.layout.n_segments)
             np.maximum.at(r, seg, fam.magnitude(t, z, vals) / bound)
             per_segment[fam.name] = r
+            rows.update(int(s) for s in np.flatnonzero(r > 1.0 + DENSE_TOLERANCE))
     lanes = problem.lanes()
     if lanes is not None:
         used = lane_ratios(problem, z[:, 0:2], seg, lanes)
