@@ -70,15 +70,33 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _read_exactly(fd: int, n: int, deadline: float | None) -> bytes | None:
+#: what a reader keeps writing while it waits: a non-blocking fd and the bytes still to go
+Outgoing = tuple[int, bytearray]
+
+
+def _read_exactly(
+    fd: int, n: int, deadline: float | None, outgoing: Outgoing | None = None
+) -> bytes | None:
     """``n`` bytes from ``fd``, or None at end of file or when ``deadline`` (a
-    ``time.perf_counter()`` value) passes."""
+    ``time.perf_counter()`` value) passes. While it waits it goes on writing ``outgoing``:
+    each side of the pair of pipes reads a message whole while the other may be waiting to
+    write the rest of one, so a reader that stopped writing meanwhile could wait for a
+    writer that waits for it (a parent reading a result while its helper reads the task
+    the parent has not finished sending)."""
     chunks: list[bytes] = []
     while n > 0:
-        if deadline is not None:
-            left = deadline - time.perf_counter()
-            if left <= 0 or not select.select([fd], [], [], left)[0]:
-                return None
+        left = None if deadline is None else deadline - time.perf_counter()
+        if left is not None and left <= 0:
+            return None
+        writing = [outgoing[0]] if outgoing is not None and outgoing[1] else []
+        readable, writable, _ = select.select([fd], writing, [], left)
+        if writable and outgoing is not None:
+            try:
+                _flush(*outgoing)
+            except OSError:  # the other side is gone: the read below sees its end
+                outgoing = None
+        if not readable:
+            continue  # written, or the deadline passed (checked above)
         chunk = os.read(fd, min(n, 1 << 20))
         if not chunk:
             return None
@@ -92,15 +110,16 @@ def _message(obj: Any) -> bytes:
     return _HEADER.pack(len(data)) + data
 
 
-def _receive(fd: int, deadline: float | None) -> tuple[bool, Any]:
-    """(True, object) or (False, None) at end of file, a deadline or garbage."""
-    head = _read_exactly(fd, _HEADER.size, deadline)
+def _receive(fd: int, deadline: float | None, outgoing: Outgoing | None = None) -> tuple[bool, Any]:
+    """(True, object) or (False, None) at end of file, a deadline or garbage; ``outgoing``
+    is written meanwhile (:func:`_read_exactly`)."""
+    head = _read_exactly(fd, _HEADER.size, deadline, outgoing)
     if head is None:
         return False, None
     (size,) = _HEADER.unpack(head)
     if size > MAX_RESULT_BYTES:
         return False, None
-    data = _read_exactly(fd, size, deadline)
+    data = _read_exactly(fd, size, deadline, outgoing)
     if data is None:
         return False, None
     try:
@@ -139,7 +158,7 @@ def _serve(run: Callable[[Any], Any], tasks: int, results: int) -> None:
                 if waiting:
                     continue
                 break
-            ok, task = _receive(tasks, None)
+            ok, task = _receive(tasks, None, (results, unsent))
             if not ok:
                 return
             queue.append(task)
@@ -223,7 +242,11 @@ class Helper:
                 self._flush()
             if not readable:
                 continue
-            ok, answer = _receive(self._results, deadline)
+            ok, answer = _receive(
+                self._results,
+                deadline,
+                None if self._tasks is None else (self._tasks, self._unsent),
+            )
             if not ok or not isinstance(answer, tuple) or len(answer) != 2:
                 self.failed = True
                 break
