@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -252,6 +253,16 @@ def torque_bounds(problem: PlanProblem, z: FloatArray) -> FloatArray:
     return out
 
 
+@cache
+def _gauss_legendre(n: int) -> tuple[FloatArray, FloatArray]:
+    """Nodes and weights (n,) of n-point Gauss-Legendre quadrature on [-1, 1] (numpy's
+    ``leggauss`` solves an eigenproblem each call: 0.25 ms)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
+
+
 def torque_samples(
     problem: PlanProblem, sol: Solution, t: FloatArray, z: FloatArray | None = None
 ) -> FloatArray:
@@ -267,7 +278,7 @@ def torque_samples(
     (:attr:`PlanProblem.start`) the first sample is its torques."""
     breaks = np.union1d(t, np.concatenate([sol.t_start, [sol.duration]]))
     breaks = breaks[(breaks >= t[0]) & (breaks <= t[-1])]
-    x, wx = np.polynomial.legendre.leggauss(REFERENCE_GAUSS_POINTS)
+    x, wx = _gauss_legendre(REFERENCE_GAUSS_POINTS)
     a, L = breaks[:-1], np.diff(breaks)
     tq = (a[:, None] + L[:, None] * (x[None, :] + 1.0) / 2.0).ravel()
     wq = (L[:, None] * wx[None, :] / 2.0).ravel()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -110,20 +111,41 @@ class Span:
 
 @dataclass
 class SpanOutcome:
-    """A span solved: the run, its solution (None unless the run converged), the dense limit
-    ratios, the span's segments (0-based within the span) failing a required check, and the
-    mesh gain predicted per segment (:func:`planners.mesh.mesh_gains`)."""
+    """A span solved: the run, its solution (None unless the run converged) and the mesh
+    gain predicted per segment (:func:`planners.mesh.mesh_gains`); with ``problem`` (the
+    span's own, :func:`subproblem`) also, evaluated when first read, the dense limit ratios
+    and the span's segments (0-based within the span) failing a required check. Only an
+    optional refinement reads them (:func:`planners.solve._repair`); every other solve's
+    plan is checked whole once it is assembled, so a span's own checks would be work done
+    twice (3 ms of a 10-waypoint route's 0.1 s)."""
 
     span: Span
     run: Run
     sol: Solution | None
-    dense: dict[str, float] = field(default_factory=dict)
-    bad: set[int] = field(default_factory=set)
     gains: FloatArray = field(default_factory=lambda: np.zeros(0))
+    problem: PlanProblem | None = None
 
     @property
     def ok(self) -> bool:
         return self.run.status.ok and self.sol is not None
+
+    @cached_property
+    def _checked(self) -> tuple[dict[str, float], set[int]]:
+        if self.sol is None or self.problem is None:
+            return {}, set()
+        grid = SampleGrid.of(self.problem, self.sol)
+        dense, bad = dense_check(self.problem, self.sol, grid)
+        return dense, bad | inconsistent_segments(self.problem, self.sol, grid)
+
+    @property
+    def dense(self) -> dict[str, float]:
+        """Dense limit ratios of the span's plan (:func:`planners.checks.dense_check`)."""
+        return self._checked[0]
+
+    @property
+    def bad(self) -> set[int]:
+        """The span's segments failing the dense limits or the kinematic consistency."""
+        return self._checked[1]
 
 
 def subproblem(problem: PlanProblem, first: int, last: int) -> PlanProblem:
@@ -186,8 +208,9 @@ def solve_span(
     """Solve ``span`` of ``problem`` from ``guess`` (the span's own, its clock at 0).
 
     ``tau_ref`` (segment durations scaling the mesh term) and ``energy_ref`` default to the
-    guess's own. With ``check`` the solution gets the dense limit check and the kinematic
-    consistency check (:mod:`planners.checks`), and the mesh gains are estimated. ``warm``:
+    guess's own. With ``check`` the mesh gains are estimated and the outcome can give the
+    dense limit check and the kinematic consistency check of the span's plan
+    (:mod:`planners.checks`; evaluated when read, :class:`SpanOutcome`). ``warm``:
     start from this converged point of the same NLP (a repeat) instead of the guess.
     ``max_iterations``: stop IPOPT after about this many iterations (a multiple of
     :data:`planners.transcription.DEADLINE_CHECK_EVERY`; status ``iteration_limit``).
@@ -238,13 +261,9 @@ def solve_span(
             w[at[:, 0]] = [p.x for p in sub.waypoints]
             w[at[:, 1]] = [p.y for p in sub.waypoints]
         sol = Solution.from_w(layout, w)
-    out = SpanOutcome(span, run, sol)
-    if sol is not None and check:
-        grid = SampleGrid.of(sub, sol)
-        out.dense, out.bad = dense_check(sub, sol, grid)
-        out.bad |= inconsistent_segments(sub, sol, grid)
-        if run.lam_g is not None:
-            out.gains = mesh_gains(layout, run.lam_g, run.w, q, b.ubg)
+    out = SpanOutcome(span, run, sol, problem=sub if check else None)
+    if sol is not None and check and run.lam_g is not None:
+        out.gains = mesh_gains(layout, run.lam_g, run.w, q, b.ubg)
     return out
 
 
