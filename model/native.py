@@ -94,10 +94,10 @@ def _compile(code: str, target: Path, cc: str) -> None:
         os.replace(so_tmp, target)
 
 
-def library(name: str, functions: Sequence[ca.Function]) -> Path | None:
+def library(name: str, functions: Sequence[ca.Function], compile: bool = True) -> Path | None:
     """The compiled library of ``functions``, compiled now where it is missing and
-    ``PLANNER_NATIVE`` allows (module docstring); None where there is none to be had. Never
-    raises for a missing or failing compiler."""
+    ``PLANNER_NATIVE`` and ``compile`` allow (module docstring); None where there is none to
+    be had. Never raises for a missing or failing compiler."""
     how = mode()
     if how == "off":
         return None
@@ -106,7 +106,7 @@ def library(name: str, functions: Sequence[ca.Function]) -> Path | None:
         target = library_path(name, code)
         if not target.exists():
             cc = compiler()
-            if how == "load" or cc is None:
+            if how == "load" or cc is None or not compile:
                 return None
             _compile(code, target, cc)
     except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
@@ -115,14 +115,28 @@ def library(name: str, functions: Sequence[ca.Function]) -> Path | None:
     return target
 
 
-def native(name: str, functions: Sequence[ca.Function]) -> list[ca.Function]:
-    """``functions`` (SX functions of distinct names) loaded from their compiled
-    :func:`library` where there is one, else themselves."""
-    target = library(name, functions)
-    if target is None:
-        return list(functions)
+def _external(
+    name: str, target: Path, functions: Sequence[ca.Function]
+) -> list[ca.Function] | None:
+    """``functions`` loaded from the library ``target``; None (with a warning) where it
+    does not load."""
     try:
         return [ca.external(fn.name(), str(target)) for fn in functions]
     except RuntimeError as exc:
         log.warning("functions %s interpreted (%s does not load): %s", name, target, exc)
-        return list(functions)
+        return None
+
+
+def native(name: str, functions: Sequence[ca.Function]) -> list[ca.Function]:
+    """``functions`` (SX functions of distinct names) loaded from their compiled
+    :func:`library` where there is one, else themselves."""
+    target = library(name, functions)
+    loaded = None if target is None else _external(name, target, functions)
+    return list(functions) if loaded is None else loaded
+
+
+def compiled(name: str, functions: Sequence[ca.Function]) -> list[ca.Function] | None:
+    """``functions`` loaded from their compiled :func:`library` if it is there already
+    (never compiling it), else None."""
+    target = library(name, functions, compile=False)
+    return None if target is None else _external(name, target, functions)

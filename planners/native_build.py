@@ -37,7 +37,7 @@ def build_all(directory: Path, jobs: int = 1) -> list[Path]:
         raise SystemExit("no C compiler found (set CC)")
     if compiled_chains() != COMPILED_SUBSTEPS:
         raise SystemExit("the RK4 chains were not built")
-    sets = [(*subset, *timed) for subset in family_sets() for timed in ((), ("duration",))]
+    sets = layout_family_sets()
     if jobs > 1:
         # forked workers inherit the environment set above (a library is written to a
         # temporary file and renamed, so two compiling the same one cannot clash)
@@ -51,6 +51,12 @@ def build_all(directory: Path, jobs: int = 1) -> list[Path]:
             raise SystemExit(f"the interval library of {families} was not built")
         out.append(path)
     return out
+
+
+def layout_family_sets() -> list[tuple[str, ...]]:
+    """The families of every layout an NLP can have: each of :func:`family_sets`, with and
+    without the fixed-duration clock (``"duration"``)."""
+    return [(*subset, *timed) for subset in family_sets() for timed in ((), ("duration",))]
 
 
 def family_sets() -> list[tuple[str, ...]]:

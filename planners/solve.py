@@ -67,6 +67,7 @@ from planners.mesh import (
     segments_holding_half,
     total_buckets,
 )
+from planners.native_build import layout_family_sets
 from planners.output import PlanSamples, build_result, energy_value, sample_plan
 from planners.problem import PlanProblem
 from planners.result import Diagnosis, PlanResult, PlanStatus, SolverInfo
@@ -84,6 +85,7 @@ from planners.transcription import (
     MeshHint,
     TranscriptionCache,
     WarmStart,
+    load_interval_functions,
     prebuild,
 )
 
@@ -994,11 +996,16 @@ def warm_up(
     """Build the NLPs of every span size the planner uses for the common families (interval
     totals up to ``PREBUILT_INTERVALS``, :func:`planners.transcription.prebuild`), so that
     later requests only solve: what a service worker does before it takes requests (about
-    120 NLPs for the three common family sets, 1-2 s). Then keep the C heap's pages between
+    120 NLPs for the three common family sets, 1-2 s), and load the compiled interval
+    functions of every other family set (:func:`planners.transcription.
+    load_interval_functions`, about 2 s). Then keep the C heap's pages between
     plans and touch ``resident_bytes`` of it (:func:`planners.heap.keep_heap`; this changes
     the process's glibc malloc thresholds). Returns the number of NLPs built."""
     compiled_chains()  # the re-simulation's compiled RK4 (model.native), loaded or compiled
     built = prebuild(cache or DEFAULT_CACHE, total_buckets(PREBUILT_INTERVALS))
+    # every other family set's compiled interval functions, where compiled (about 2 s): a
+    # request with rarer limits then only builds its NLP
+    load_interval_functions(layout_family_sets())
     keep_heap(resident_bytes)
     return built
 

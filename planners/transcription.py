@@ -92,7 +92,7 @@ import casadi as ca
 import numpy as np
 
 from model.dynamics import NP, functions
-from model.native import library, native
+from model.native import compiled, library, native
 from planners.collocation import (
     DEGREE,
     derivative_matrix,
@@ -541,15 +541,50 @@ class IntervalFunctions:
 NATIVE_NAME = "interval"
 
 
-@cache
-def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
-    """The rows and objective of one interval (module docstring) and their derivatives,
-    compiled to C where possible (:func:`model.native.native`: the same operations)."""
-    sx = interval_sx_functions(families)
-    rows, objective, gradient, jacobian, hessian = native(NATIVE_NAME, sx.functions())
+#: the interval functions loaded so far, by family set (:func:`interval_functions`)
+_INTERVAL_FUNCTIONS: dict[tuple[str, ...], IntervalFunctions] = {}
+_INTERVAL_FUNCTIONS_LOCK = Lock()
+
+
+def _with(sx: IntervalFunctions, functions: Sequence[ca.Function]) -> IntervalFunctions:
+    rows, objective, gradient, jacobian, hessian = functions
     return replace(
         sx, rows=rows, objective=objective, gradient=gradient, jacobian=jacobian, hessian=hessian
     )
+
+
+def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
+    """The rows and objective of one interval (module docstring) and their derivatives,
+    compiled to C where possible (:func:`model.native.native`: the same operations); made
+    once per family set and process."""
+    got = _INTERVAL_FUNCTIONS.get(families)
+    if got is None:
+        sx = interval_sx_functions(families)
+        got = _with(sx, native(NATIVE_NAME, sx.functions()))
+        with _INTERVAL_FUNCTIONS_LOCK:
+            got = _INTERVAL_FUNCTIONS.setdefault(families, got)
+    return got
+
+
+def load_interval_functions(sets: Sequence[tuple[str, ...]]) -> int:
+    """Load the compiled interval functions of each family set in ``sets`` whose library is
+    compiled already (never compiling one); the number loaded now. A service worker does it
+    in its warm-up: the first request with a rarer set of limits then builds its NLP (about
+    10 ms) without first making that set's functions (18 ms: the SX graph and the C source
+    that names the library)."""
+    loaded = 0
+    for families in sets:
+        if families in _INTERVAL_FUNCTIONS:
+            continue
+        sx = interval_sx_functions(families)
+        functions = compiled(NATIVE_NAME, sx.functions())
+        if functions is None:
+            continue
+        with _INTERVAL_FUNCTIONS_LOCK:
+            if families not in _INTERVAL_FUNCTIONS:
+                _INTERVAL_FUNCTIONS[families] = _with(sx, functions)
+                loaded += 1
+    return loaded
 
 
 def interval_library(families: tuple[str, ...]) -> Path | None:

@@ -12,7 +12,7 @@ import pytest
 
 from model import native
 from model.direct import COMPILED_SUBSTEPS
-from planners import native_build
+from planners import native_build, transcription
 from planners.native_build import build_all, family_sets
 from planners.native_build import main as native_build_main
 from planners.transcription import FAMILIES, NATIVE_NAME, interval_sx_functions
@@ -186,3 +186,25 @@ def test_the_compiled_re_simulation_equals_the_interpreted_one_bit_for_bit(
     assert float(np.abs(fast.states[-1, :2]).max()) > 1.0  # it went somewhere
     assert direct._rk4_chain_compiled(direct.COMPILED_SUBSTEPS + 1) is None
     direct._rk4_chain_compiled.cache_clear()
+
+
+@needs_cc
+def test_loading_every_family_set_loads_the_compiled_ones_and_never_compiles(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A worker's warm-up (:func:`planners.transcription.load_interval_functions`): the sets
+    whose library is compiled come back as the compiled functions, the others are left for
+    :func:`~planners.transcription.interval_functions` to make when a request needs them
+    (nothing compiled, nothing interpreted kept)."""
+    monkeypatch.setenv("PLANNER_NATIVE_DIR", str(tmp_path))
+    monkeypatch.setenv("PLANNER_NATIVE", "auto")
+    monkeypatch.setattr(transcription, "_INTERVAL_FUNCTIONS", {})
+    there = ("corridor",)
+    native.native(NATIVE_NAME, interval_sx_functions(there).functions())
+    files = sorted(tmp_path.iterdir())
+    assert transcription.load_interval_functions([there, ()]) == 1
+    assert sorted(tmp_path.iterdir()) == files  # () was not compiled
+    assert set(transcription._INTERVAL_FUNCTIONS) == {there}
+    loaded = transcription.interval_functions(there)
+    assert all(f.is_a("External") for f in loaded.functions())
+    assert transcription.load_interval_functions([there]) == 0  # already there
