@@ -5,17 +5,17 @@ re-simulation, into one directory.
 
 What an image build runs (with a C compiler in its build stage only), so that its service
 loads compiled functions (:mod:`model.native`) and never compiles: each set of path
-families a problem can have (:func:`family_sets`), with and without the fixed-duration
-clock. Without DIR it fills the directory a planner of this machine loads from
-(:func:`model.native.library_dir`): what ``make serve`` and ``make test`` run first, so that
-no request, test or bench compiles on first use (each library takes about 0.6 s to
-compile; all 96 about 60 s on one core the first time, a few seconds once they are there).
+families a problem can have, with and without the fixed-duration clock
+(:func:`planners.transcription.layout_family_sets`). Without DIR it fills the directory a
+planner of this machine loads from (:func:`model.native.library_dir`): what ``make serve``
+and ``make test`` run first, so that no request, test or bench compiles on first use (each
+library takes about 0.6 s to compile; all 96 about 60 s on one core the first time, a few
+seconds once they are there).
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -23,8 +23,7 @@ from pathlib import Path
 
 from model.direct import COMPILED_SUBSTEPS, compiled_chains
 from model.native import compiler, library_dir
-from planners.constraints import BOX_CORRIDOR, CORRIDOR
-from planners.transcription import FAMILIES, interval_library
+from planners.transcription import interval_library, layout_family_sets
 
 
 def build_all(directory: Path, jobs: int = 1) -> list[Path]:
@@ -51,26 +50,6 @@ def build_all(directory: Path, jobs: int = 1) -> list[Path]:
             raise SystemExit(f"the interval library of {families} was not built")
         out.append(path)
     return out
-
-
-def layout_family_sets() -> list[tuple[str, ...]]:
-    """The families of every layout an NLP can have: each of :func:`family_sets`, with and
-    without the fixed-duration clock (``"duration"``)."""
-    return [(*subset, *timed) for subset in family_sets() for timed in ((), ("duration",))]
-
-
-def family_sets() -> list[tuple[str, ...]]:
-    """Every set of path families a problem can have: each subset of
-    :data:`~planners.transcription.FAMILIES` with at most one of the two corridor forms
-    (:class:`~planners.constraints.Corridor` and its axis-aligned
-    :class:`~planners.constraints.BoxCorridor` exclude each other)."""
-    both = {CORRIDOR.name, BOX_CORRIDOR.name}
-    return [
-        subset
-        for k in range(len(FAMILIES) + 1)
-        for subset in itertools.combinations(FAMILIES, k)
-        if not both <= set(subset)
-    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

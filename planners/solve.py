@@ -67,7 +67,6 @@ from planners.mesh import (
     segments_holding_half,
     total_buckets,
 )
-from planners.native_build import layout_family_sets
 from planners.output import PlanSamples, build_result, energy_value, sample_plan
 from planners.problem import PlanProblem
 from planners.result import Diagnosis, PlanResult, PlanStatus, SolverInfo
@@ -85,6 +84,7 @@ from planners.transcription import (
     MeshHint,
     TranscriptionCache,
     WarmStart,
+    layout_family_sets,
     load_interval_functions,
     prebuild,
 )

@@ -78,6 +78,7 @@ counts its pull.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections import OrderedDict
@@ -101,6 +102,8 @@ from planners.collocation import (
     radau_points,
 )
 from planners.constraints import (
+    BOX_CORRIDOR,
+    CORRIDOR,
     NZ,
     PATH_FAMILIES,
     TORQUE_RATE,
@@ -175,6 +178,26 @@ FAMILIES: tuple[str, ...] = tuple(PATH_FAMILIES)
 N_DEFECTS = NS * DEGREE
 N_MESH_ROWS = 1
 N_RATE_ROWS = NU
+
+
+def layout_family_sets() -> list[tuple[str, ...]]:
+    """The families of every layout an NLP can have: each of :func:`family_sets`, with and
+    without the fixed-duration clock (``"duration"``)."""
+    return [(*subset, *timed) for subset in family_sets() for timed in ((), ("duration",))]
+
+
+def family_sets() -> list[tuple[str, ...]]:
+    """Every set of path families a problem can have: each subset of
+    :data:`FAMILIES` with at most one of the two corridor forms
+    (:class:`~planners.constraints.Corridor` and its axis-aligned
+    :class:`~planners.constraints.BoxCorridor` exclude each other)."""
+    both = {CORRIDOR.name, BOX_CORRIDOR.name}
+    return [
+        subset
+        for k in range(len(FAMILIES) + 1)
+        for subset in itertools.combinations(FAMILIES, k)
+        if not both <= set(subset)
+    ]
 
 
 def rows_per_point(families: tuple[str, ...]) -> int:

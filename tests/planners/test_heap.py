@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 import textwrap
+from typing import Any
 
 import pytest
 
@@ -30,6 +31,15 @@ _PROBE = textwrap.dedent(
     libc.free.argtypes = [ctypes.c_void_p]
     def faults():
         return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    class MallInfo2(ctypes.Structure):
+        _fields_ = [(name, ctypes.c_size_t) for name in (
+            "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks",
+            "uordblks", "fordblks", "keepcost")]
+    try:
+        libc.mallinfo2.restype = MallInfo2
+        top = libc.mallinfo2().keepcost  # the heap's free top chunk, touched by imports
+    except AttributeError:
+        top = 0
     out = []
     for mib in SIZES_MIB:
         f0 = faults()
@@ -37,14 +47,15 @@ _PROBE = textwrap.dedent(
         ctypes.memset(ptr, 1, mib << 20)
         out.append((faults() - f0) / ((mib << 20) // 4096))
         libc.free(ptr)
-    print(json.dumps({"touched": touched, "faults": out}))
+    print(json.dumps({"touched": touched, "faults": out, "top": top}))
     """
 ).replace("SIZES_MIB", repr(SIZES_MIB))
 
 
-def _probe(*resident: int) -> dict[str, list[float]]:
+def _probe(*resident: int) -> dict[str, Any]:
     """keep_heap(each of ``resident``) in a fresh interpreter, then the blocks: the bytes each
-    call touched, and each block's page faults per 4 KiB page it spans."""
+    call touched, each block's page faults per 4 KiB page it spans, and the heap's free top
+    chunk before the first block (glibc's ``mallinfo2().keepcost``; 0 without it)."""
     done = subprocess.run(
         [sys.executable, "-c", _PROBE, *map(str, resident)],
         capture_output=True,
@@ -52,7 +63,7 @@ def _probe(*resident: int) -> dict[str, list[float]]:
         check=True,
         timeout=120,
     )
-    out: dict[str, list[float]] = json.loads(done.stdout)
+    out: dict[str, Any] = json.loads(done.stdout)
     return out
 
 
@@ -73,8 +84,15 @@ def test_without_keep_heap_every_larger_block_faults_in_again(glibc: None) -> No
 def test_kept_heap_faults_only_where_it_grows(glibc: None) -> None:
     out = _probe(0)
     assert out["touched"] == [0]
-    # from the heap: each block faults only the part above the largest before it
-    growth = [1.0, 0.5, 1 / 3, 0.0]
+    # from the heap: each block faults only the part above the largest before it, the first
+    # only the part above the free top chunk the interpreter's imports left (what they freed
+    # there is mapped already: 0.5-0.8 MiB, depending on what the imports allocate)
+    held = float(out["top"])
+    growth, before = [], held
+    for mib in SIZES_MIB:
+        size = float(mib << 20)
+        growth.append(max(0.0, size - before) / size)
+        before = max(before, size)
     assert all(abs(f - g) < 0.05 for f, g in zip(out["faults"], growth, strict=True)), out
 
 

@@ -13,9 +13,9 @@ import pytest
 from model import native
 from model.direct import COMPILED_SUBSTEPS
 from planners import native_build, transcription
-from planners.native_build import build_all, family_sets
+from planners.native_build import build_all
 from planners.native_build import main as native_build_main
-from planners.transcription import FAMILIES, NATIVE_NAME, interval_sx_functions
+from planners.transcription import FAMILIES, NATIVE_NAME, family_sets, interval_sx_functions
 
 needs_cc = pytest.mark.skipif(native.compiler() is None, reason="no C compiler")
 
