@@ -127,8 +127,10 @@ CONTAINER="$(buildah "${STORAGE[@]}" from --pull=never "$IMAGE")"
 # runtime stage has no compiler: model.native)
 buildah "${STORAGE[@]}" run --isolation chroot "$CONTAINER" -- python3 -c '
 from model.native import compiler
-from planners.native_build import family_sets
-from planners.transcription import COMMON_FAMILIES, interval_functions
+from planners.transcription import (
+    COMMON_FAMILIES, family_sets, interval_functions, layout_family_sets,
+    load_interval_functions,
+)
 assert compiler() is None, "a C compiler in the runtime image"
 # the largest family sets (each corridor form with every limit) and the common ones
 sets = family_sets()
@@ -137,9 +139,13 @@ for fams in [*largest, *COMMON_FAMILIES]:
     for timed in ((), ("duration",)):
         fns = interval_functions((*fams, *timed)).functions()
         assert all(f.is_a("External") for f in fns), (fams, [f.class_name() for f in fns])
+# what a worker loads in its warm-up: every other set, compiled
+load_interval_functions(layout_family_sets())
+for fams in layout_family_sets():
+    assert all(f.is_a("External") for f in interval_functions(fams).functions()), fams
 from model.direct import COMPILED_SUBSTEPS, compiled_chains
 assert compiled_chains() == COMPILED_SUBSTEPS, "the RK4 chains are not compiled"
-print("[image-test] interval functions and RK4 chains: compiled libraries loaded, no compiler in the image")
+print(f"[image-test] interval functions of {len(layout_family_sets())} family sets and RK4 chains: compiled libraries loaded, no compiler in the image")
 ' || exit 1
 mapfile -t CMD <"$WORK/cmd"
 log "starting '${CMD[*]}' in $CONTAINER on 127.0.0.1:$PORT"
