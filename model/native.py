@@ -105,8 +105,8 @@ def library(name: str, functions: Sequence[ca.Function], compile: bool = True) -
         code = source(name, functions)
         target = library_path(name, code)
         if not target.exists():
-            cc = compiler()
-            if how == "load" or cc is None or not compile:
+            cc = None if how == "load" or not compile else compiler()
+            if cc is None:
                 return None
             _compile(code, target, cc)
     except (OSError, RuntimeError, subprocess.SubprocessError) as exc:

@@ -82,7 +82,7 @@ import itertools
 import math
 import time
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cache, cached_property
 from pathlib import Path
@@ -569,23 +569,30 @@ _INTERVAL_FUNCTIONS: dict[tuple[str, ...], IntervalFunctions] = {}
 _INTERVAL_FUNCTIONS_LOCK = Lock()
 
 
-def _with(sx: IntervalFunctions, functions: Sequence[ca.Function]) -> IntervalFunctions:
+def _register(
+    families: tuple[str, ...],
+    load: Callable[[str, Sequence[ca.Function]], list[ca.Function] | None],
+) -> IntervalFunctions | None:
+    """``families``' interval functions made with ``load`` (:func:`model.native.native` or
+    :func:`model.native.compiled`) and kept for the process; None where ``load`` gives none."""
+    sx = interval_sx_functions(families)
+    functions = load(NATIVE_NAME, sx.functions())
+    if functions is None:
+        return None
     rows, objective, gradient, jacobian, hessian = functions
-    return replace(
+    made = replace(
         sx, rows=rows, objective=objective, gradient=gradient, jacobian=jacobian, hessian=hessian
     )
+    with _INTERVAL_FUNCTIONS_LOCK:
+        return _INTERVAL_FUNCTIONS.setdefault(families, made)
 
 
 def interval_functions(families: tuple[str, ...]) -> IntervalFunctions:
     """The rows and objective of one interval (module docstring) and their derivatives,
     compiled to C where possible (:func:`model.native.native`: the same operations); made
     once per family set and process."""
-    got = _INTERVAL_FUNCTIONS.get(families)
-    if got is None:
-        sx = interval_sx_functions(families)
-        got = _with(sx, native(NATIVE_NAME, sx.functions()))
-        with _INTERVAL_FUNCTIONS_LOCK:
-            got = _INTERVAL_FUNCTIONS.setdefault(families, got)
+    got = _INTERVAL_FUNCTIONS.get(families) or _register(families, native)
+    assert got is not None  # native() always gives functions
     return got
 
 
@@ -595,19 +602,8 @@ def load_interval_functions(sets: Sequence[tuple[str, ...]]) -> int:
     in its warm-up: the first request with a rarer set of limits then builds its NLP (about
     10 ms) without first making that set's functions (18 ms: the SX graph and the C source
     that names the library)."""
-    loaded = 0
-    for families in sets:
-        if families in _INTERVAL_FUNCTIONS:
-            continue
-        sx = interval_sx_functions(families)
-        functions = compiled(NATIVE_NAME, sx.functions())
-        if functions is None:
-            continue
-        with _INTERVAL_FUNCTIONS_LOCK:
-            if families not in _INTERVAL_FUNCTIONS:
-                _INTERVAL_FUNCTIONS[families] = _with(sx, functions)
-                loaded += 1
-    return loaded
+    missing = [f for f in sets if f not in _INTERVAL_FUNCTIONS]
+    return sum(_register(f, compiled) is not None for f in missing)
 
 
 def interval_library(families: tuple[str, ...]) -> Path | None:
