@@ -87,9 +87,10 @@ def rhs(s: ca.SX, M: ca.SX, p: ca.SX) -> ca.SX:
     b = q["viscous_friction"]
     ml = M[0] - b * td_l - rolling * ca.tanh(r * td_l / vs)
     mr = M[1] - b * td_r - rolling * ca.tanh(r * td_r / vs)
+    xdot, ydot = kinematics.planar_velocity(V, psi, ca)
     return ca.vertcat(
-        V * ca.cos(psi),
-        V * ca.sin(psi),
+        xdot,
+        ydot,
         omega,
         c.a45 * omega**2 + c.m4 * (mr + ml),
         c.a54 * V * omega + c.m5 * (mr - ml),

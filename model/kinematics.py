@@ -33,6 +33,13 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
+def planar_velocity(V: Any, psi: Any, trig: Any) -> tuple[Any, Any]:
+    """(xdot, ydot) = V (cos psi, sin psi) [m/s]: the robot moves along its heading.
+    ``trig`` is the module whose cos and sin apply to the arguments (``numpy`` for floats
+    and arrays, ``casadi`` for expressions); the only definition of the formula."""
+    return V * trig.cos(psi), V * trig.sin(psi)
+
+
 def wheel_speeds(V: Any, omega: Any, wheel_radius: Any, half_track: Any) -> tuple[Any, Any]:
     """(thetadot_L, thetadot_R) = ((V - l omega) / r, (V + l omega) / r) [rad/s], in the
     shape of ``V`` and ``omega``."""

@@ -54,6 +54,15 @@ def derivative_matrix() -> FloatArray:
 
 
 @cache
+def integration_matrix() -> FloatArray:
+    """A (3, 3), the inverse of D[1:, 1:]: the collocation equations of z solved for its
+    values at the Radau points, z_i = z_0 + h sum_k A[i, k] f_k (i, k = 1..3; the rows of D
+    sum to zero, so D[i, 0] = -sum_k D[i, k]). Its last row is the quadrature weights B."""
+    out: FloatArray = np.asarray(np.linalg.inv(derivative_matrix()[1:, 1:]), dtype=np.float64)
+    return out
+
+
+@cache
 def quadrature_weights() -> FloatArray:
     """B_i = integral_0^1 l_i(tau) dtau for the collocation points i = 1..3, shape (3,)."""
     basis = lagrange_basis()

@@ -284,7 +284,9 @@ def turned_decision(layout: Layout, w: FloatArray, angle: float) -> FloatArray:
     [rad] (:func:`turned_state`); the torques, times and bookkeeping do not change."""
     out = np.array(w, dtype=float)
     si = layout.state_index
-    out[si] = turned_state(out[si], angle)
+    full = si[:, 0] >= 0  # the points whose positions are variables
+    out[si[full]] = turned_state(out[si[full]], angle)
+    out[si[~full, 2]] += angle  # the others' positions follow their states (Layout.unpack)
     return out
 
 

@@ -29,9 +29,11 @@ intervals; the global Jacobian and Hessian are those blocks scattered by constan
 arrays. Building costs milliseconds and is nearly independent of N; the same built solver
 serves every request with the same N and families (:class:`TranscriptionCache`).
 
-Decision vector ``w = (head [9], block_0 [21], ..., block_N-1 [21], tail [1])``:
+Decision vector ``w = (head [8], block_0 [20], ..., block_N-1 [20], tail [1])`` (one more
+in the head and in each block with the fixed-duration clock e; 16 per block without a
+corridor, next paragraph):
 
-- head: s_0 (5) and T_0 (2) at the start, c_-1 = 0 and e_-1 = 0 (fixed);
+- head: s_0 (5) and T_0 (2) at the start, c_-1 = 0 (and e_-1 = 0) (fixed);
 - block j: the states at the three Radau points of interval j (3 x 5, the last is the
   interval's end, shared with the next interval: continuity is structural), T_j+1 (2),
   h_j, and three linear bookkeeping variables
@@ -40,6 +42,24 @@ Decision vector ``w = (head [9], block_0 [21], ..., block_N-1 [21], tail [1])``:
   passed back from the segment's last interval; b_j = 0 there, 1 otherwise) and
   e_j = e_j-1 + h_j (the time at its end; e_N-1 is the duration);
 - tail: d_N = 0 (fixed).
+
+**Interior positions eliminated.** The positions' derivatives V (cos psi, sin psi) read no
+position, so their collocation equations at the two interior Radau points can be solved
+for the interior positions,
+
+    p_i = p_0 + h sum_k A[i, k] V_k (cos psi_k, sin psi_k),   i = 1, 2,   A = D[1:, 1:]^-1
+
+(:func:`planners.collocation.integration_matrix`), and the end's equation becomes
+p_3 = p_0 + h sum_k B_k V_k (cos psi_k, sin psi_k), B the quadrature weights. Where no row
+and no bound reads an interior position (every layout without a corridor,
+:attr:`Shape.positions` False), the block holds (psi, V, omega) at the two interior points
+and all five states at the end only, and the interval has 3 x 3 + 2 collocation rows
+instead of 15. It is the same NLP, with the same solutions: the eliminated positions enter
+only their own rows, linearly. IPOPT's iterates differ only where a partial step leaves
+those rows a residual (which the eliminated form never has), and its KKT system has 8 of
+its 43 dimensions per interval fewer: about 20 % less time per iteration on new warehouse
+routes (bench/README.md). :meth:`Layout.unpack` computes the interior positions with the
+same formula.
 
 Parameter vector ``q = (robot p [NP], T_scale, w_time, w_energy, w_reg, u_scale, R,
 w_mesh / N, then per interval (phi_j, tau_ref,k, a_j, b_j, W_k [2], W_k+1 [2]))``.
@@ -93,10 +113,12 @@ import casadi as ca
 import numpy as np
 
 from model.dynamics import NP, functions
+from model.kinematics import planar_velocity
 from model.native import compiled, library, native
 from planners.collocation import (
     DEGREE,
     derivative_matrix,
+    integration_matrix,
     interpolation_matrix,
     quadrature_weights,
     radau_points,
@@ -121,8 +143,10 @@ NQG = NP + N_QEXTRA
 #: per-interval parameters: phi_j, tau_ref,k, a_j, b_j, W_k (2), W_k+1 (2)
 NQL = 8
 TAIL = 1  #: d_N
-#: offsets inside a block
-_B_STATES, _B_T, _B_H, _B_C, _B_D, _B_E = 0, DEGREE * NS, DEGREE * NS + NU, 18, 19, 20
+#: the position columns (x, y) of a state
+POSITION = slice(0, 2)
+#: the states of an interval's interior Radau points that are variables without positions
+INNER_STATES = tuple(range(POSITION.stop, NS))
 
 
 @dataclass(frozen=True)
@@ -130,9 +154,46 @@ class Shape:
     """Sizes of the decision vector's parts. ``timed``: the plan has a fixed duration, so
     each block also carries e_j, the time at its interval's end (a minimum-time plan needs no
     clock: its objective sums the h_j, and one variable less per interval in the coupling
-    between intervals keeps MUMPS's fronts smaller)."""
+    between intervals keeps MUMPS's fronts smaller). ``positions``: the interval's two
+    interior Radau points carry their positions (x, y) as variables, which a corridor needs
+    (its rows and simple bounds are on them); without a corridor no row or bound reads them,
+    and they are the eliminated form of their collocation equations (module docstring)."""
 
     timed: bool
+    positions: bool = True
+
+    def point_columns(self, r: int) -> tuple[int, ...]:
+        """The state columns of Radau point r = 0, 1, 2 of a block that are variables."""
+        return tuple(range(NS)) if self.positions or r == DEGREE - 1 else INNER_STATES
+
+    def point_offset(self, r: int) -> int:
+        """Offset in a block of Radau point r's first state variable."""
+        return sum(len(self.point_columns(k)) for k in range(r))
+
+    @property
+    def block_states(self) -> int:
+        return self.point_offset(DEGREE)
+
+    @property
+    def t_offset(self) -> int:
+        """Offset in a block of T_j+1; h_j, c_j, d_j (and e_j) follow it."""
+        return self.block_states
+
+    @property
+    def h_offset(self) -> int:
+        return self.t_offset + NU
+
+    @property
+    def c_offset(self) -> int:
+        return self.h_offset + 1
+
+    @property
+    def d_offset(self) -> int:
+        return self.h_offset + 2
+
+    @property
+    def e_offset(self) -> int:
+        return self.h_offset + 3
 
     @property
     def head(self) -> int:
@@ -141,8 +202,8 @@ class Shape:
 
     @property
     def block(self) -> int:
-        """Three Radau states, T_j+1, h_j, c_j, d_j (and e_j)."""
-        return DEGREE * NS + NU + 3 + int(self.timed)
+        """Three Radau points' states, T_j+1, h_j, c_j, d_j (and e_j)."""
+        return self.block_states + NU + 3 + int(self.timed)
 
     @property
     def local(self) -> int:
@@ -153,9 +214,17 @@ class Shape:
     def links(self) -> int:
         return 2 + int(self.timed)
 
+    @property
+    def defects(self) -> int:
+        """Collocation rows of one interval: 5 x 3, or 3 x 3 + 2 where the interior
+        positions are eliminated (the end position's integral form only)."""
+        n_pos = POSITION.stop - POSITION.start
+        return NS * DEGREE if self.positions else len(INNER_STATES) * DEGREE + n_pos
+
 
 def shape_of(families: tuple[str, ...]) -> Shape:
-    return Shape(timed="duration" in families)
+    corridor = CORRIDOR.name in families or BOX_CORRIDOR.name in families
+    return Shape(timed="duration" in families, positions=corridor)
 
 
 CACHE_SIZE = 160
@@ -175,7 +244,6 @@ MESH_WEIGHT_MIN = 0.1
 DEADLINE_CHECK_EVERY = 5
 #: optional constraint families that add rows to g when present (the registry's)
 FAMILIES: tuple[str, ...] = tuple(PATH_FAMILIES)
-N_DEFECTS = NS * DEGREE
 N_MESH_ROWS = 1
 N_RATE_ROWS = NU
 
@@ -233,7 +301,7 @@ def hull_families(families: tuple[str, ...]) -> list[PointFamily]:
 def interval_row_counts(families: tuple[str, ...]) -> dict[str, int]:
     """Rows of one interval by kind, in their order."""
     return {
-        "defects": N_DEFECTS,
+        "defects": shape_of(families).defects,
         "path": path_row_count(families),
         "hull": sum(f.hull_rows() for f in hull_families(families)),
         "mesh": N_MESH_ROWS,
@@ -362,12 +430,16 @@ class Layout:
 
     @cached_property
     def state_index(self) -> np.ndarray:
-        """Index in w of the states (x, y, psi, V, omega) of every point, shape (P, 5)."""
-        out = np.empty((self.n_points, NS), dtype=np.int64)
+        """Index in w of the states (x, y, psi, V, omega) of every point, shape (P, 5); -1
+        where a state is not a variable (the interior positions of a shape without
+        ``positions``, see :meth:`unpack`)."""
+        sh = self.shape
+        out = np.full((self.n_points, NS), -1, dtype=np.int64)
         out[0] = np.arange(NS)
-        r = np.arange(DEGREE)
-        start = self._block(_B_STATES)[:, None] + NS * r[None, :]  # (N, 3)
-        out[1:] = (start.reshape(-1)[:, None] + np.arange(NS)[None, :]).astype(np.int64)
+        for r in range(DEGREE):
+            cols = list(sh.point_columns(r))
+            start = self._block(sh.point_offset(r))
+            out[1 + r :: DEGREE, cols] = start[:, None] + np.arange(len(cols))[None, :]
         return out
 
     @cached_property
@@ -375,37 +447,40 @@ class Layout:
         """Index in w of the torques (T_L, T_R) at every mesh point, shape (N + 1, 2)."""
         out = np.empty((self.n_intervals + 1, NU), dtype=np.int64)
         out[0] = [NS, NS + 1]
-        out[1:] = self._block(_B_T)[:, None] + np.arange(NU)[None, :]
+        out[1:] = self._block(self.shape.t_offset)[:, None] + np.arange(NU)[None, :]
         return out
 
     def z_index(self, column: int) -> np.ndarray:
         """Index in w of column ``column`` of z = (x, y, psi, V, omega, T_L, T_R) wherever
         it is a variable: a state at every point (P,), a torque at every mesh point (N + 1,)."""
         if column < NS:
-            return self.state_index[:, column]
+            out = self.state_index[:, column]
+            if np.any(out < 0):
+                raise ValueError(f"state column {column} is not a variable at every point")
+            return out
         return self.torque_index[:, column - NS]
 
     @cached_property
     def h_index(self) -> np.ndarray:
         """Index in w of the interval lengths h_j, shape (N,)."""
-        return self._block(_B_H)
+        return self._block(self.shape.h_offset)
 
     @cached_property
     def c_index(self) -> np.ndarray:
         """Index in w of c_j, the time since the interval's segment began, shape (N,)."""
-        return self._block(_B_C)
+        return self._block(self.shape.c_offset)
 
     @cached_property
     def d_index(self) -> np.ndarray:
         """Index in w of d_j, the duration of the interval's segment, shape (N,)."""
-        return self._block(_B_D)
+        return self._block(self.shape.d_offset)
 
     @cached_property
     def e_index(self) -> np.ndarray:
         """Index in w of e_j, the time at the interval's end (a timed shape only), (N,)."""
         if not self.shape.timed:
             raise ValueError("a minimum-time layout has no clock e_j")
-        return self._block(_B_E)
+        return self._block(self.shape.e_offset)
 
     @property
     def fixed_index(self) -> np.ndarray:
@@ -425,16 +500,16 @@ class Layout:
         blk = head + block * np.arange(N)
         prev = np.concatenate([[head - block], blk[:-1]])  # a virtual block before the first
         out = np.empty((nl, N), dtype=np.int64)
-        last_state = _B_STATES + (DEGREE - 1) * NS
+        last_state = sh.point_offset(DEGREE - 1)
         for k in range(NS):
             out[k] = np.where(np.arange(N) == 0, k, prev + last_state + k)
         for k in range(NU):
-            out[NS + k] = np.where(np.arange(N) == 0, NS + k, prev + _B_T + k)
-        out[NS + NU] = np.where(np.arange(N) == 0, NS + NU, prev + _B_C)
+            out[NS + k] = np.where(np.arange(N) == 0, NS + k, prev + sh.t_offset + k)
+        out[NS + NU] = np.where(np.arange(N) == 0, NS + NU, prev + sh.c_offset)
         if sh.timed:
-            out[NS + NU + 1] = np.where(np.arange(N) == 0, NS + NU + 1, prev + _B_E)
+            out[NS + NU + 1] = np.where(np.arange(N) == 0, NS + NU + 1, prev + sh.e_offset)
         out[head : head + block] = blk[None, :] + np.arange(block)[:, None]
-        out[nl - 1] = np.concatenate([blk[1:] + _B_D, [self.n_w - 1]])
+        out[nl - 1] = np.concatenate([blk[1:] + sh.d_offset, [self.n_w - 1]])
         return out
 
     # ---- packing -----------------------------------------------------------------------
@@ -449,9 +524,12 @@ class Layout:
         every point (torques linear on each interval) and the torque rate of each interval."""
         w = np.asarray(w, dtype=float).reshape(-1)
         N = self.n_intervals
-        states = w[self.state_index]
+        si = self.state_index
+        states = np.where(si >= 0, w[np.maximum(si, 0)], 0.0)
         TM = w[self.torque_index]
         h = w[self.h_index].copy()
+        if not self.shape.positions:
+            states[1:].reshape(N, DEGREE, NS)[:, :-1, POSITION] = inner_positions(states, h)
         c = radau_points()
         inner = TM[:-1, None, :] * (1.0 - c[None, 1:, None]) + TM[1:, None, :] * c[None, 1:, None]
         T = np.concatenate([TM[:1], inner.reshape(DEGREE * N, NU)])
@@ -464,7 +542,8 @@ class Layout:
         Z = np.asarray(Z, dtype=float)
         h = np.asarray(h, dtype=float).reshape(-1)
         w = np.zeros(self.n_w)
-        w[self.state_index] = Z[:, :NS]
+        si = self.state_index
+        w[si[si >= 0]] = Z[:, :NS][si >= 0]
         w[self.torque_index] = Z[::DEGREE, NS:NZ]
         w[self.h_index] = h
         seg = self.segment_of_interval()
@@ -491,6 +570,25 @@ class Layout:
             ]
         )
         return QL.reshape(-1)
+
+
+def inner_positions(states: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """The positions (x, y) at each interval's two interior Radau points, (N, 2, 2), from
+    the states at every point ``states`` (P, 5) (their interior positions are not read) and
+    the interval lengths ``h`` (N,): the collocation equations of x and y solved for them,
+
+        p_i = p_0 + h sum_k A[i, k] V_k (cos psi_k, sin psi_k),   i = 1, 2,
+
+    with A the Radau integration matrix (:func:`planners.collocation.integration_matrix`)
+    and k over the interval's three Radau points (the NLP's rows hold i = 3, the end)."""
+    N = h.size
+    at = states[1:].reshape(N, DEGREE, NS)
+    vx, vy = planar_velocity(at[:, :, 3], at[:, :, 2], np)
+    vel = np.stack([vx, vy], axis=-1)  # (N, 3, 2)
+    A = integration_matrix()[: DEGREE - 1]
+    start = states[0:-1:DEGREE, None, POSITION]
+    out: np.ndarray = start + h[:, None, None] * np.einsum("ik,nkc->nic", A, vel)
+    return out
 
 
 @dataclass
@@ -643,10 +741,9 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
     phi, tau_ref, a, b = ql[0], ql[1], ql[2], ql[3]
     w0, w1 = ql[4:6], ql[6:8]
     o = sh.head
-    S = [v[0:NS]] + [v[o + NS * r : o + NS * (r + 1)] for r in range(DEGREE)]
     T_prev, c_prev = v[NS : NS + NU], v[NS + NU]
-    T_next = v[o + _B_T : o + _B_T + NU]
-    h, c_j, d_j = v[o + _B_H], v[o + _B_C], v[o + _B_D]
+    T_next = v[o + sh.t_offset : o + sh.t_offset + NU]
+    h, c_j, d_j = v[o + sh.h_offset], v[o + sh.c_offset], v[o + sh.d_offset]
     d_next = v[sh.local - 1]
 
     f_motor = functions()["f_motor"]
@@ -654,11 +751,33 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
     B = quadrature_weights()
     cpt = radau_points()
     T_at = [(1.0 - cpt[r]) * T_prev + cpt[r] * T_next for r in range(DEGREE + 1)]
+    # the variables of each Radau point, zeros where a position is not one
+    S = [v[0:NS]]
+    for r in range(DEGREE):
+        first = o + sh.point_offset(r)
+        cols = sh.point_columns(r)
+        parts = [ca.SX(1, 1)] * (NS - len(cols)) + [v[first + k] for k in range(len(cols))]
+        S.append(ca.vertcat(*parts))
+    F = [f_motor(S[i], T_at[i], p) for i in range(DEGREE + 1)]  # f reads no position
     defects = []
     energy: ca.SX = ca.SX(0)
+    if sh.positions:
+        for i in range(1, DEGREE + 1):
+            poly_d = sum(D[i, r] * S[r] for r in range(DEGREE + 1))
+            defects.append(poly_d - h * F[i])
+    else:
+        # interior positions eliminated: p_i = p_0 + h sum_k A[i, k] f_k (i = 1, 2), and
+        # the end's equation p_3 = p_0 + h sum_k B_k f_k is the interval's position row
+        A = integration_matrix()
+        for i in range(1, DEGREE):
+            xy = S[0][POSITION] + h * sum(A[i - 1, k] * F[k + 1][POSITION] for k in range(DEGREE))
+            S[i] = ca.vertcat(xy, S[i][POSITION.stop :])
+        for i in range(1, DEGREE + 1):
+            poly_d = sum(D[i, r] * S[r][POSITION.stop :] for r in range(DEGREE + 1))
+            defects.append(poly_d - h * F[i][POSITION.stop :])
+        end = S[DEGREE][POSITION] - S[0][POSITION]
+        defects.append(end - h * sum(B[k] * F[k + 1][POSITION] for k in range(DEGREE)))
     for i in range(1, DEGREE + 1):
-        poly_d = sum(D[i, r] * S[r] for r in range(DEGREE + 1))
-        defects.append(poly_d - h * f_motor(S[i], T_at[i], p))
         energy += B[i - 1] * h * ca.sumsqr(T_at[i])
     limits = limit_function()
     active = point_row_families(families)
@@ -692,7 +811,7 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
     rate_rows = TORQUE_RATE.interval_rows(T_prev, T_next, h, rate)
     links = [c_j - a * c_prev - h, d_j - b * d_next - (1 - b) * c_j]
     if sh.timed:
-        links.append(v[o + _B_E] - v[NS + NU + 1] - h)  # e_j = e_j-1 + h_j
+        links.append(v[o + sh.e_offset] - v[NS + NU + 1] - h)  # e_j = e_j-1 + h_j
     link = ca.vertcat(*links)
     g = ca.vertcat(*defects, *path, *hull, mesh, rate_rows, link)
     f = (
@@ -752,10 +871,11 @@ def _expressions(layout: Layout, interpreted: bool = False) -> dict[str, Any]:
     QL = ca.reshape(q[NQG:], NQL, N)
     sh = layout.shape
     blocks = ca.reshape(w[sh.head : sh.head + sh.block * N], sh.block, N)
-    last_state = list(range((DEGREE - 1) * NS, DEGREE * NS))
-    carried = [*last_state, _B_T, _B_T + 1, _B_C] + ([_B_E] if sh.timed else [])
+    last = sh.point_offset(DEGREE - 1)
+    carried = [*range(last, last + NS), sh.t_offset, sh.t_offset + 1, sh.c_offset]
+    carried += [sh.e_offset] if sh.timed else []
     prev = ca.horzcat(w[0 : sh.head], blocks[carried, 0 : N - 1])
-    d_next = ca.horzcat(blocks[_B_D, 1:N], w[n_w - 1])
+    d_next = ca.horzcat(blocks[sh.d_offset, 1:N], w[n_w - 1])
     V = ca.vertcat(prev, blocks, d_next)
 
     g = ca.vec(fn.rows.map(N)(V, QL, qg))

@@ -74,9 +74,12 @@ def test_the_box_costs_two_rows_per_interval_where_the_rows_cost_eight() -> None
     mesh = (6, 8, 5)
     free, rows, box = (Layout(mesh, f) for f in ((), ("corridor",), ("corridor_box",)))
     N = sum(mesh)
-    assert rows.n_g - free.n_g == 2 * (DEGREE + 1) * N
-    assert box.n_g - free.n_g == 2 * N
-    assert box.n_w == rows.n_w == free.n_w
+    # without a corridor the interior positions are no variables (2 points x 2 per
+    # interval), nor are their four collocation rows (planners.transcription.Shape)
+    inner = 2 * (DEGREE - 1)
+    assert rows.n_g - free.n_g == 2 * (DEGREE + 1) * N + inner * N
+    assert box.n_g - free.n_g == 2 * N + inner * N
+    assert box.n_w == rows.n_w == free.n_w + inner * N
 
 
 def test_the_bounds_at_the_radau_points_are_the_rectangles() -> None:

@@ -16,13 +16,22 @@ import numpy as np
 import pytest
 
 from model.dynamics import state_derivative
-from planners import PlanProblem
+from planners import PlanProblem, plan
 from planners.bounds import ENERGY_MESH_SHARE, mesh_weight, nlp_bounds, nlp_parameters
-from planners.collocation import derivative_matrix, radau_points
-from planners.constraints import NZ
+from planners.collocation import (
+    derivative_matrix,
+    integration_matrix,
+    quadrature_weights,
+    radau_points,
+)
+from planners.constraints import BOX_CORRIDOR, CORRIDOR, NZ
+from planners.mesh import active_families
 from planners.transcription import FAMILIES, Layout, _expressions
+from tests.planners.helpers import scenario_request
 
 INTERVALS = (4, 5, 3)
+#: every family but the corridors: a layout whose interior positions are eliminated
+OPEN = tuple(f for f in FAMILIES if f not in (CORRIDOR.name, BOX_CORRIDOR.name))
 PROBLEM = PlanProblem.from_request(
     {
         "waypoints": [{"x": 0, "y": 0}, {"x": 2, "y": 0}, {"x": 3, "y": 1.5}, {"x": 3, "y": 3}],
@@ -141,13 +150,17 @@ def test_rows_and_bounds_line_up() -> None:
         nlp_bounds(fixed, layout, np.zeros(4), use_duration=True)
 
 
+@pytest.mark.parametrize("families", [FAMILIES, OPEN], ids=["corridor", "open"])
 @pytest.mark.parametrize("timed", [False, True])
-def test_assembled_derivatives_equal_casadi_derivatives(timed: bool) -> None:
+def test_assembled_derivatives_equal_casadi_derivatives(
+    timed: bool, families: tuple[str, ...]
+) -> None:
     """The Jacobian and Hessian scattered from the intervals' blocks (the solver's: compiled
     where model.native compiles them) against CasADi's AD of the assembled g and f of the
-    interpreted interval functions (an independent derivation through the mapped graph)."""
+    interpreted interval functions (an independent derivation through the mapped graph),
+    with and without the interior positions as variables."""
     problem = PROBLEM.resolved()
-    layout = Layout(INTERVALS, (*FAMILIES, "duration") if timed else FAMILIES)
+    layout = Layout(INTERVALS, (*families, "duration") if timed else families)
     ex = _expressions(layout)
     sx = _expressions(layout, interpreted=True)
     w_sym, q_sym = sx["w"], sx["q"]
@@ -222,3 +235,70 @@ def test_mesh_weight_falls_without_an_effective_rate_limit() -> None:
     assert mesh_weight(slow, tau_ref, 16, minimum_time=False, energy_ref=2.0) == pytest.approx(
         2.0 * ENERGY_MESH_SHARE
     )
+
+
+def test_eliminated_positions_solve_their_collocation_equations() -> None:
+    """Without a corridor the interior positions are no variables. Unpacked, they are the
+    collocation equations of x and y at the interior Radau points solved for them: with e
+    the end's position row (p_3 - p_0 - h sum_k B_k f_k), the three position defects of the
+    full layout, sum_r D[i, r] p_r - h f_i (eq. 9 in NumPy), are D[i, 3] e, so all vanish
+    exactly when e does. The other states round-trip, and the other rows are the collocation
+    defects of psi, V and omega."""
+    problem = PROBLEM.resolved()
+    layout = Layout(INTERVALS, OPEN)
+    full = Layout(INTERVALS, FAMILIES)
+    assert not layout.shape.positions and full.shape.positions
+    N = layout.n_intervals
+    assert full.n_w - layout.n_w == 4 * N
+    inner = (layout.state_index[:, 0] < 0) & (layout.state_index[:, 1] < 0)
+    assert inner.sum() == 2 * N and np.all(layout.state_index[:, 2:] >= 0)
+    rng = np.random.default_rng(7)
+    Z0 = rng.normal(size=(layout.n_points, NZ))
+    Z0[:, 3] = rng.uniform(0.2, 1.5, layout.n_points)
+    h = rng.uniform(0.1, 0.5, N)
+    w = layout.pack(Z0, h)
+    Z, _, h_out = layout.unpack(w)
+    np.testing.assert_array_equal(h_out, h)
+    np.testing.assert_array_equal(Z[~inner, :5], Z0[~inner, :5])
+    np.testing.assert_array_equal(Z[:, 2:5], Z0[:, 2:5])
+    assert np.abs(Z[inner, :2] - Z0[inner, :2]).min() > 1e-6  # computed, not the packed ones
+    np.testing.assert_array_equal(layout.pack(Z, h), w)
+    D = derivative_matrix()
+    np.testing.assert_allclose(integration_matrix()[2], quadrature_weights(), rtol=1e-14)
+    q = nlp_parameters(problem, layout, 1.0, 0.0, TAU_REF)
+    g = _g(layout, w, q)
+    defects = g[layout.rows("defects")].reshape(N, -1)
+    assert defects.shape[1] == 3 * 3 + 2
+    for j in range(N):
+        pts = Z[3 * j : 3 * j + 4]
+        f = state_derivative(problem.robot, pts[1:, :5], pts[1:, 5:7])
+        want = D[1:] @ pts[:, :5] - h[j] * f  # (3, 5): the full layout's defects
+        end = defects[j, 9:]
+        assert np.abs(end).min() > 1e-3  # a random point: the end row does not hold
+        np.testing.assert_allclose(want[:, :2], np.outer(D[1:, 3], end), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(defects[j, :9], want[:, 2:].ravel(), rtol=1e-12, atol=1e-12)
+
+
+def test_eliminating_the_positions_leaves_the_plan() -> None:
+    """The same route planned with the interior positions as variables (a corridor too wide
+    to bound anything, so the corridor layout) and eliminated (no corridor): the same NLP, so
+    the same duration and path to IPOPT's tolerance."""
+    req = scenario_request("square-4m")
+    wide = {**req, "corridor": 50.0}
+    plans = []
+    for r in (req, wide):
+        problem = PlanProblem.from_request(r)
+        plans.append((active_families(problem), plan(problem)))
+    (open_f, a), (wide_f, b) = plans
+    assert CORRIDOR.name not in open_f and BOX_CORRIDOR.name not in open_f
+    assert CORRIDOR.name in wide_f or BOX_CORRIDOR.name in wide_f
+    assert a.status.value == b.status.value == "optimal"
+    assert a.duration == pytest.approx(b.duration, rel=2e-5)
+    ta, tb = a.trajectory, b.trajectory
+    assert ta is not None and tb is not None
+    t = np.linspace(0.0, min(ta.t[-1], tb.t[-1]), 400)
+    gap = np.hypot(
+        np.interp(t, ta.t, ta.x) - np.interp(t, tb.t, tb.x),
+        np.interp(t, ta.t, ta.y) - np.interp(t, tb.t, tb.y),
+    )
+    assert gap.max() < 2e-3, gap.max()
