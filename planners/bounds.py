@@ -171,6 +171,7 @@ def nlp_bounds(
         # a family with rows at the midpoint only holds the Radau points by simple bounds
         for c, lo_c, hi_c in fam.point_bounds(problem, layout) if use_corridor else []:
             idx = si[1:, c].reshape(layout.n_intervals, DEGREE)
+            assert np.all(idx >= 0)  # a corridor's layout keeps every position (Shape)
             lbw[idx] = np.maximum(lbw[idx], lo_c[:, None])
             ubw[idx] = np.minimum(ubw[idx], hi_c[:, None])
     lbg = np.zeros(layout.n_g)
