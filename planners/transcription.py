@@ -64,9 +64,10 @@ same formula.
 Parameter vector ``q = (robot p [NP], T_scale, w_time, w_energy, w_reg, u_scale, R,
 w_mesh / N, then per interval (phi_j, tau_ref,k, a_j, b_j, W_k [2], W_k+1 [2]))``.
 
-Rows of interval j, in order (:data:`ROW_KINDS`): collocation defects (5 x 3, 3 x 3 + 2 without the interior positions; = 0); at its
-three Radau points and at its midpoint (tau = 1/2, where a product such as T omega_m of a
-linear T and a cubic omega_m is least watched by the points) the rows of the active families
+Rows of interval j, in order (:data:`ROW_KINDS`): collocation defects (5 x 3, or 3 x 3 + 2
+without the interior positions; = 0); at its three Radau points and at its midpoint
+(tau = 1/2, where a product such as T omega_m of a linear T and a cubic omega_m is least
+watched by the points) the rows of the active families
 of :data:`planners.constraints.PATH_FAMILIES` (the limits imposed as rows of g whose limit
 is given and, with a corridor, the two corridor offsets of its segment; a family whose
 ``rows_at_points`` is False, the corridor along the axes, has them at the midpoint only and
