@@ -14,7 +14,9 @@ The points, basis, D and B are computed here from their definitions, not tabulat
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,6 +62,15 @@ def integration_matrix() -> FloatArray:
     sum to zero, so D[i, 0] = -sum_k D[i, k]). Its last row is the quadrature weights B."""
     out: FloatArray = np.asarray(np.linalg.inv(derivative_matrix()[1:, 1:]), dtype=np.float64)
     return out
+
+
+def integrated_values(z0: Any, h: Any, f: Sequence[Any]) -> list[Any]:
+    """[z_1, z_2, z_3], z_i = z_0 + h sum_k A[i, k] f_k (:func:`integration_matrix`): the
+    collocation equations of a state whose derivative ``f`` (its values f_1..f_3 at the
+    Radau points) reads no value of that state, solved for it. Arithmetic only, so z0, h and
+    the f_k may be floats, NumPy arrays of a common (broadcast) shape or CasADi expressions."""
+    A = integration_matrix()
+    return [z0 + h * sum(float(A[i, k]) * f[k] for k in range(DEGREE)) for i in range(DEGREE)]
 
 
 @cache

@@ -119,7 +119,7 @@ from model.native import compiled, library, native
 from planners.collocation import (
     DEGREE,
     derivative_matrix,
-    integration_matrix,
+    integrated_values,
     interpolation_matrix,
     quadrature_weights,
     radau_points,
@@ -580,15 +580,13 @@ def inner_positions(states: np.ndarray, h: np.ndarray) -> np.ndarray:
 
         p_i = p_0 + h sum_k A[i, k] V_k (cos psi_k, sin psi_k),   i = 1, 2,
 
-    with A the Radau integration matrix (:func:`planners.collocation.integration_matrix`)
+    with A the Radau integration matrix (:func:`planners.collocation.integrated_values`)
     and k over the interval's three Radau points (the NLP's rows hold i = 3, the end)."""
     N = h.size
     at = states[1:].reshape(N, DEGREE, NS)
-    vx, vy = planar_velocity(at[:, :, 3], at[:, :, 2], np)
-    vel = np.stack([vx, vy], axis=-1)  # (N, 3, 2)
-    A = integration_matrix()[: DEGREE - 1]
-    start = states[0:-1:DEGREE, None, POSITION]
-    out: np.ndarray = start + h[:, None, None] * np.einsum("ik,nkc->nic", A, vel)
+    vel = np.stack(planar_velocity(at[:, :, 3], at[:, :, 2], np), axis=-1)  # (N, 3, 2)
+    xy = integrated_values(states[0:-1:DEGREE, POSITION], h[:, None], list(vel.swapaxes(0, 1)))
+    out: np.ndarray = np.stack(xy[: DEGREE - 1], axis=1)
     return out
 
 
@@ -759,25 +757,24 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
         cols = sh.point_columns(r)
         parts = [ca.SX(1, 1)] * (NS - len(cols)) + [v[first + k] for k in range(len(cols))]
         S.append(ca.vertcat(*parts))
-    F = [f_motor(S[i], T_at[i], p) for i in range(DEGREE + 1)]  # f reads no position
+    # f at the Radau points 1..3 (f reads no position)
+    F = [f_motor(S[i], T_at[i], p) for i in range(1, DEGREE + 1)]
     defects = []
     energy: ca.SX = ca.SX(0)
     if sh.positions:
         for i in range(1, DEGREE + 1):
             poly_d = sum(D[i, r] * S[r] for r in range(DEGREE + 1))
-            defects.append(poly_d - h * F[i])
+            defects.append(poly_d - h * F[i - 1])
     else:
         # interior positions eliminated: p_i = p_0 + h sum_k A[i, k] f_k (i = 1, 2), and
-        # the end's equation p_3 = p_0 + h sum_k B_k f_k is the interval's position row
-        A = integration_matrix()
+        # the end's equation p_3 = p_0 + h sum_k A[3, k] f_k is the interval's position row
+        xy = integrated_values(S[0][POSITION], h, [f[POSITION] for f in F])
         for i in range(1, DEGREE):
-            xy = S[0][POSITION] + h * sum(A[i - 1, k] * F[k + 1][POSITION] for k in range(DEGREE))
-            S[i] = ca.vertcat(xy, S[i][POSITION.stop :])
+            S[i] = ca.vertcat(xy[i - 1], S[i][POSITION.stop :])
         for i in range(1, DEGREE + 1):
             poly_d = sum(D[i, r] * S[r][POSITION.stop :] for r in range(DEGREE + 1))
-            defects.append(poly_d - h * F[i][POSITION.stop :])
-        end = S[DEGREE][POSITION] - S[0][POSITION]
-        defects.append(end - h * sum(B[k] * F[k + 1][POSITION] for k in range(DEGREE)))
+            defects.append(poly_d - h * F[i - 1][POSITION.stop :])
+        defects.append(S[DEGREE][POSITION] - xy[DEGREE - 1])
     for i in range(1, DEGREE + 1):
         energy += B[i - 1] * h * ca.sumsqr(T_at[i])
     limits = limit_function()
