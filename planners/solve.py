@@ -115,6 +115,13 @@ REPEAT_WHOLE_INTERVALS = 400
 PREBUILT_INTERVALS = 2 * WINDOW_INTERVALS
 #: a window has at least this many segments (unless the route is shorter)
 MIN_WINDOW_SEGMENTS = 3
+#: and at least this much of the guess's time [s], so that the part it keeps (all but the
+#: last ``OVERLAP_SECONDS``) is most of it also where the waypoints are dense (200 waypoints
+#: 0.1 m apart on a line: 120 intervals are 1.8 s of the guess, and each window kept one
+#: or two segments: 80 windows and 6 s for a 14 s plan)
+MIN_WINDOW_SECONDS = 3 * OVERLAP_SECONDS
+#: ... as long as the window stays within this many intervals (waypoints 5 cm apart)
+MAX_WINDOW_INTERVALS = 4 * WINDOW_INTERVALS
 #: typical cost of one interval in a solve [s] (IPOPT's ~25 iterations); the optimisation
 #: is not started when the time left is under a quarter of it
 SECONDS_PER_INTERVAL = 4e-3
@@ -191,12 +198,22 @@ def _worse(a: PlanStatus, b: PlanStatus) -> PlanStatus:
     return PlanStatus.acceptable if PlanStatus.acceptable in (a, b) else a
 
 
-def _window_end(mesh: tuple[int, ...], first: int) -> int:
-    """Last waypoint of the window starting at waypoint ``first``."""
+def _window_end(mesh: tuple[int, ...], first: int, times: FloatArray) -> int:
+    """Last waypoint of the window starting at waypoint ``first``: at least
+    ``WINDOW_INTERVALS`` intervals and ``MIN_WINDOW_SEGMENTS`` segments, and at least
+    ``MIN_WINDOW_SECONDS`` of the guess's time (``times``, (S + 1,) [s] at the waypoints)
+    unless that would take it past ``MAX_WINDOW_INTERVALS`` intervals."""
     S = len(mesh)
     total = 0
     last = first
-    while last < S and (total < WINDOW_INTERVALS or last - first < MIN_WINDOW_SEGMENTS):
+    while last < S and (
+        total < WINDOW_INTERVALS
+        or last - first < MIN_WINDOW_SEGMENTS
+        or (
+            times[last] - times[first] < MIN_WINDOW_SECONDS
+            and total + mesh[last] <= MAX_WINDOW_INTERVALS
+        )
+    ):
         total += mesh[last]
         last += 1
     # do not leave a short remainder for a last window of its own
@@ -290,7 +307,7 @@ def _windows(ctx: _Context, mesh: tuple[int, ...]) -> list[tuple[int, int, int]]
     out: list[tuple[int, int, int]] = []
     first = 0
     while True:
-        last = _window_end(mesh, first)
+        last = _window_end(mesh, first, ctx.guess.waypoint_times)
         if last == S:
             out.append((first, S, S))
             return out

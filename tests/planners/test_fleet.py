@@ -11,6 +11,7 @@ import json
 import math
 import time
 from functools import cache
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -20,7 +21,15 @@ from planners import PlanProblem, PlanResult, PlanStatus, plan
 from planners.checks import dense_check, inconsistent_segments
 from planners.fallback import stop_and_turn
 from planners.guess import initial_guess
-from planners.solve import WINDOW_INTERVALS, _reserve, solve_on_mesh
+from planners.solve import (
+    MAX_WINDOW_INTERVALS,
+    MIN_WINDOW_SECONDS,
+    OVERLAP_SECONDS,
+    WINDOW_INTERVALS,
+    _reserve,
+    _windows,
+    solve_on_mesh,
+)
 from planners.transcription import TranscriptionCache
 from tests.planners.helpers import SCENARIO_DIR, scenario_names
 
@@ -90,6 +99,37 @@ def test_windows_lose_almost_nothing_against_the_whole_route_at_once() -> None:
     assert whole.ok and whole.sol is not None
     assert res.duration <= whole.sol.duration * 1.005
     assert res.duration >= whole.sol.duration * 0.995
+
+
+def test_dense_waypoints_are_planned_in_few_windows() -> None:
+    """A path sent as 200 points 0.1 m apart (what a grid planner sends): its mesh has about
+    four intervals per point, so 120 intervals are 1.8 s of a 14 s plan. Each window keeps
+    all but its last 2 s, so a window must span more of the guess's time than its overlap,
+    or the windows advance a segment at a time (80 windows and 156 solves before
+    ``MIN_WINDOW_SECONDS``). The plan is the whole line's: 20 m from rest to rest."""
+    n = 200
+    body = {
+        "waypoints": [{"x": 0.1 * k, "y": 0.0} for k in range(n)],
+        "limits": {"motor_torque": 0.6, "speed": 1.5},
+    }
+    problem = PlanProblem.from_request(body)
+    res = plan(problem, cache=TranscriptionCache(), processes=1)
+    _check_plan(problem, res)
+    assert sum(res.mesh) > 4 * WINDOW_INTERVALS  # it did need windows
+    assert res.solver.solves <= 10, res.solver  # 4 here: 3 windows and a repair
+    windows = _windows(SimpleNamespace(guess=initial_guess(problem.resolved())), tuple(res.mesh))
+    assert len(windows) <= 4, windows
+    times = initial_guess(problem.resolved()).waypoint_times
+    for first, last, kept in windows[:-1]:
+        size = sum(res.mesh[first:last])
+        assert size <= MAX_WINDOW_INTERVALS
+        assert times[last] - times[first] >= MIN_WINDOW_SECONDS or (
+            size + res.mesh[last] > MAX_WINDOW_INTERVALS
+        )
+        assert times[kept] - times[first] >= MIN_WINDOW_SECONDS - 2 * OVERLAP_SECONDS
+    # cruising at the speed limit between the ends: the duration of a 1-D rest-to-rest move
+    assert res.duration is not None
+    assert 19.9 / 1.5 < res.duration < 19.9 / 1.5 + 2.0
 
 
 @pytest.mark.parametrize("name", scenario_names())
