@@ -42,17 +42,36 @@ _F_SETPIPE_SZ = 1031
 TASK_PIPE_BYTES = 1 << 20
 
 
-def idle_cores() -> int:
+#: times :func:`idle_cores` reads the running count, and the pause between reads [s]
+IDLE_READS = 3
+IDLE_READ_PAUSE = 5e-4
+
+
+def idle_cores(reads: int = IDLE_READS, pause: float = IDLE_READ_PAUSE) -> int:
     """Cores this process may use that nothing else runs on right now: the cores of its
     affinity mask minus the other runnable tasks of the machine (the running count of
-    ``/proc/loadavg``, which counts this thread too); 0 where that cannot be read."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-        with open("/proc/loadavg", encoding="ascii") as f:
-            running = int(f.read().split()[3].split("/")[0])
-    except (OSError, ValueError, IndexError, AttributeError):
-        return 0
-    return max(0, cores - running)
+    ``/proc/loadavg``, which counts this thread too); 0 where that cannot be read.
+
+    The count is an instant's: a task that runs for a millisecond (a shell, a kernel
+    thread) makes one read see a busy core (12 of 2000 reads 1 ms apart on an idle
+    2-core machine). So it is read up to ``reads`` times, ``pause`` seconds apart, and the
+    most idle cores seen count; a core that another task keeps busy is busy at every read.
+    """
+    cores = 0
+    best = 0
+    for attempt in range(max(1, reads)):
+        if attempt:
+            time.sleep(pause)
+        try:
+            cores = cores or len(os.sched_getaffinity(0))
+            with open("/proc/loadavg", encoding="ascii") as f:
+                running = int(f.read().split()[3].split("/")[0])
+        except (OSError, ValueError, IndexError, AttributeError):
+            return 0
+        best = max(best, cores - running)
+        if best >= cores - 1:
+            break  # nothing else runs: no read can see more
+    return max(0, best)
 
 
 def can_fork() -> bool:

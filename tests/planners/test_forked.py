@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -100,3 +101,27 @@ def test_no_fork_while_another_thread_runs() -> None:
 
 def test_idle_cores_is_within_the_affinity_mask() -> None:
     assert 0 <= idle_cores() <= len(os.sched_getaffinity(0))
+
+
+def test_idle_cores_counts_the_most_idle_of_its_reads(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """A running count that is high at one read only (a task of a millisecond) does not
+    hide the idle core; one that is high at every read does; an unreadable count is 0."""
+    cores = len(os.sched_getaffinity(0))
+    counts = iter([cores + 1, 1, 5])
+    real_open = open
+
+    def fake_open(path: Any, *args: Any, **kwargs: Any) -> Any:
+        if path == "/proc/loadavg":
+            f = tmp_path / "loadavg"
+            f.write_text(f"0.5 0.4 0.3 {next(counts)}/300 12345\n", encoding="ascii")
+            return real_open(f, *args, **kwargs)
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr("builtins.open", fake_open)
+    assert idle_cores(reads=3, pause=0.0) == cores - 1  # the second read: only this thread
+    counts = iter([cores + 1] * 3)
+    assert idle_cores(reads=3, pause=0.0) == 0
+    counts = iter(["x"])
+    assert idle_cores(reads=3, pause=0.0) == 0
