@@ -32,6 +32,9 @@ from planners.transcription import (
 #: between collocation points (and the torques of eq. 15 on them) stay within DENSE_TOLERANCE
 LIMIT_MARGIN = 1e-3
 REG_WEIGHT = 1e-3
+#: the heading at every point of a segment stays within this much [rad] of the range of
+#: the guess's headings at the segment's two waypoints (:func:`nlp_bounds`)
+HEADING_SLACK = 1.5 * math.pi
 #: weight of the mesh term for minimum energy, as a share of the guess's objective value
 ENERGY_MESH_SHARE = 5e-3
 
@@ -83,7 +86,18 @@ def nlp_bounds(
 
     The bounds of each limit come from its family (:mod:`planners.constraints`): the
     simple bounds on z at every point and the rows of g of the active families at every
-    path point; the torque-rate rows per interval."""
+    path point; the torque-rate rows per interval.
+
+    The heading psi at every point of segment k is bounded to
+    [min(psi_k, psi_k+1) - HEADING_SLACK, max(psi_k, psi_k+1) + HEADING_SLACK] with psi_k
+    the guess's headings at the waypoints. The eq. 9 rows read psi only through cos psi and
+    sin psi, so a heading that winds by 2 pi somewhere meets them as well as one that does
+    not, and on long intervals IPOPT's early steps could wind it: a 50 m x 50 m L took 230
+    iterations to a plan that spun through 19 rad on its straight legs (73.4 s instead of
+    67.6 s, its torques 16 % over the limit between the points, 4 m of re-simulation
+    error), and a 300 m leg with a 6 degree bend into a 200 m one spun through 52 rad.
+    A heading more than pi from the path's direction is a loop, never faster than turning
+    on the spot; reversing (psi = direction + pi) stays inside the 1.5 pi."""
     lim = problem.limits
     S = layout.n_segments
     keep = 1.0 - LIMIT_MARGIN
@@ -95,6 +109,11 @@ def nlp_bounds(
     for point_fam, c in on_z:
         z_lo, z_hi = point_fam.nlp_bounds(problem, keep, torque_scale)
         lbw[layout.z_index(c)], ubw[layout.z_index(c)] = z_lo, z_hi
+    # the heading within HEADING_SLACK of the guess's range on each segment (docstring)
+    seg_pt = layout.segment_of_point()
+    lo_seg = np.minimum(psi_guess[:-1], psi_guess[1:]) - HEADING_SLACK
+    hi_seg = np.maximum(psi_guess[:-1], psi_guess[1:]) + HEADING_SLACK
+    lbw[si[:, 2]], ubw[si[:, 2]] = lo_seg[seg_pt], hi_seg[seg_pt]
     lbw[layout.h_index], ubw[layout.h_index] = 1e-4, 1e3
     lbw[layout.c_index], ubw[layout.c_index] = 0.0, 1e5
     if layout.shape.timed:

@@ -603,42 +603,68 @@ def _repair(
         if time.perf_counter() > ctx.deadline:
             asm.cut_short = True
             return
-        sol = asm.sol
-        old = sol.layout.intervals[first:last]
-        intervals = new[first:last]
         tried = {k for k in targets if first <= k < last}
-        tighten = {name: f[first:last] for name, f in asm.tighten.items()}
-        key = (first, last, intervals, tuple((k, v.tobytes()) for k, v in sorted(tighten.items())))
-        if (intervals == old and not tried & keep) or key in asm.failed:
-            asm.gain_tried |= tried
-            continue
-        part = sol.segments(first, last)
-        span = Span(
-            first,
-            last,
-            intervals,
-            start=None if first == 0 else sol.boundary_state(first),
-            end="goal" if last == S else sol.boundary_state(last),
-            duration=part.duration if ctx.fixed and (first, last) != (0, S) else None,
-            tighten=tighten,
-        )
-        out = ctx.solve(span, guess_from_solution(part), max_iterations=REPAIR_MAX_ITERATIONS)
-        if not out.ok:
-            asm.gain_tried |= tried
-            asm.failed.add(key)
-            continue
-        assert out.sol is not None
-        if optional and (out.bad or ctx.merit(out.sol) >= ctx.merit(part)):
-            # an optional refinement that does not pay is not tried again
-            asm.gain_tried |= tried
-            continue
-        pieces = [sol.segments(0, first)] if first > 0 else []
-        pieces.append(out.sol)
-        if last < S:
-            pieces.append(sol.segments(last, S))
-        asm.sol = Solution.concatenate(pieces)
-        asm.gains = np.concatenate([asm.gains[:first], out.gains, asm.gains[last:]])
-        asm.status = _worse(asm.status, out.run.status)
+        done = _repair_span(ctx, asm, first, last, new, tried, optional, keep)
+        if done is False and not ctx.fixed and (first > 0 or last < S):
+            # its fixed end states may leave the span no room (REPAIR_MAX_ITERATIONS spent):
+            # once more with a segment more on each side, on their own intervals
+            wider = (max(first - 1, 0), min(last + 1, S))
+            _repair_span(ctx, asm, *wider, new, tried, optional, keep)
+
+
+def _repair_span(
+    ctx: _Context,
+    asm: _Assembly,
+    first: int,
+    last: int,
+    new: tuple[int, ...],
+    tried: set[int],
+    optional: bool,
+    keep: AbstractSet[int],
+) -> bool | None:
+    """Plan segments ``first`` .. ``last - 1`` again on the intervals ``new[first:last]``
+    (one span of :func:`_repair`); True if the plan took the result, False if the solve
+    failed, None if there was nothing to do or the result was not taken."""
+    S = asm.sol.layout.n_segments
+    sol = asm.sol
+    old = sol.layout.intervals[first:last]
+    intervals = new[first:last]
+    tighten = {name: f[first:last] for name, f in asm.tighten.items()}
+    key = (first, last, intervals, tuple((k, v.tobytes()) for k, v in sorted(tighten.items())))
+    if (intervals == old and not tried & keep) or key in asm.failed:
+        asm.gain_tried |= tried
+        return None
+    part = sol.segments(first, last)
+    span = Span(
+        first,
+        last,
+        intervals,
+        start=None if first == 0 else sol.boundary_state(first),
+        end="goal" if last == S else sol.boundary_state(last),
+        duration=part.duration if ctx.fixed and (first, last) != (0, S) else None,
+        tighten=tighten,
+    )
+    kept_status = ctx.last_status
+    out = ctx.solve(span, guess_from_solution(part), max_iterations=REPAIR_MAX_ITERATIONS)
+    if not out.ok:
+        # the plan keeps its old part: the answer reports the solver status of what it holds
+        ctx.last_status = kept_status
+        asm.gain_tried |= tried
+        asm.failed.add(key)
+        return False
+    assert out.sol is not None
+    if optional and (out.bad or ctx.merit(out.sol) >= ctx.merit(part)):
+        # an optional refinement that does not pay is not tried again
+        asm.gain_tried |= tried
+        return None
+    pieces = [sol.segments(0, first)] if first > 0 else []
+    pieces.append(out.sol)
+    if last < S:
+        pieces.append(sol.segments(last, S))
+    asm.sol = Solution.concatenate(pieces)
+    asm.gains = np.concatenate([asm.gains[:first], out.gains, asm.gains[last:]])
+    asm.status = _worse(asm.status, out.run.status)
+    return True
 
 
 def _tighten(asm: _Assembly, checked: _Checked) -> set[int]:
