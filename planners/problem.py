@@ -246,7 +246,12 @@ class Route(BaseModel):
     @model_validator(mode="after")
     def _energy_needs_duration(self) -> Self:
         if self.objective == Objective.energy and self.duration is None:
-            raise ValueError("objective 'energy' needs a 'duration'")
+            raise _field_error(
+                ("duration",),
+                "duration_required",
+                "objective 'energy' needs a 'duration'",
+                None,
+            )
         return self
 
 

@@ -90,17 +90,23 @@ class MotorParams(BaseModel):
         default=0.0, description="B_m, viscous friction of the motor shaft [N m s/rad]"
     )
 
+    @field_validator("stator_poles")
+    @classmethod
+    def _stator(cls, v: int, info: ValidationInfo) -> int:
+        m = info.data.get("phases")
+        if m is not None and v % (2 * m) != 0:
+            raise ValueError(f"stator_poles ({v}) must be a multiple of 2 * phases ({2 * m})")
+        return v
+
     @field_validator("rotor_poles")
     @classmethod
     def _geometry(cls, v: int, info: ValidationInfo) -> int:
         ns = info.data.get("stator_poles")
         m = info.data.get("phases")
         if ns is None or m is None:
-            return v
+            return v  # stator_poles or phases failed (and is named) already
         if v == ns:
             raise ValueError("rotor_poles must differ from stator_poles")
-        if ns % (2 * m) != 0:
-            raise ValueError(f"stator_poles ({ns}) must be a multiple of 2 * phases ({2 * m})")
         if ns // math.gcd(ns, v) != m:
             raise ValueError(
                 f"rotor_poles ({v}) with stator_poles ({ns}) does not give {m} phases: "
@@ -155,7 +161,7 @@ class MotorParams(BaseModel):
     @classmethod
     def _overlap_within_stroke(cls, v: float, info: ValidationInfo) -> float:
         m, nr = info.data.get("phases"), info.data.get("rotor_poles")
-        if m is not None and nr is not None:
+        if m is not None and nr is not None and "stator_poles" in info.data:
             stroke = 360.0 / (m * nr)
             if v > stroke + 1e-12:
                 raise ValueError(f"tsf_overlap ({v} deg) must not exceed the stroke ({stroke} deg)")
@@ -166,7 +172,7 @@ class MotorParams(BaseModel):
     def _commutation(cls, v: float | None, info: ValidationInfo) -> float:
         m, nr = info.data.get("phases"), info.data.get("rotor_poles")
         on, ov = info.data.get("turn_on_angle"), info.data.get("tsf_overlap")
-        if m is None or nr is None or on is None or ov is None:
+        if m is None or nr is None or on is None or ov is None or "stator_poles" not in info.data:
             return float("nan") if v is None else v  # an earlier field already failed
         stroke = 360.0 / (m * nr)
         off = on + stroke + ov

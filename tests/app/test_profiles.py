@@ -223,6 +223,11 @@ def test_a_bad_motor_override_names_its_field(profiles: ProfileRegistry) -> None
     body = {"waypoints": ROUTE, "profile": "heavy-cart", "motor": {"current_limit": 1.0}}
     err = _task_error(body, profiles)  # as a whole motor: band 0.5 A > 1 A / 4
     assert _fields(err) == ["motor.hysteresis_band"]
+    # the pole counts: the field whose value breaks the rule (8 stator poles, 3 phases)
+    geometry = {"phases": 3, "stator_poles": 8, "rotor_poles": 6}
+    err = _task_error({"waypoints": ROUTE, "motor": geometry}, profiles)
+    assert _fields(err) == ["motor.stator_poles"]
+    assert "multiple of 2 * phases" in err.extensions["errors"][0]["message"]
 
 
 def test_exports_and_track_plan_requests_take_the_profile(profiles: ProfileRegistry) -> None:

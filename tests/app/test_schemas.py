@@ -103,8 +103,9 @@ def test_every_request_number_has_a_range_and_every_array_a_bound(model: type[Ba
 
 def test_energy_objective_needs_a_duration() -> None:
     body = {**scenario("straight-10m"), "objective": "energy"}
-    with pytest.raises(ValidationError, match="duration"):
+    with pytest.raises(ValidationError, match="duration") as exc:
         PlanRequest.model_validate(body)
+    assert [e["loc"] for e in exc.value.errors()] == [("duration",)]  # the missing field
 
 
 def test_currents_option_forms() -> None:
