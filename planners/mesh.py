@@ -14,15 +14,22 @@ from planners.sampling import Solution
 from planners.transcription import H_MIN_FRACTION, Layout, hull_families
 
 MIN_INTERVALS = 4
-MAX_INITIAL_INTERVALS = 64
-MAX_INTERVALS = 128  # after refinement
+#: at most this many intervals on a segment to begin with (a leg of 190 m at 0.75 m each),
+#: and after refinement: a 300 m leg into a stop capped at 64 and 128 intervals (2.3 m
+#: each at best) still passed the torque limit by 0.2 % between the points where it
+#: brakes; with 256 and 512 it is optimal, in less time
+MAX_INITIAL_INTERVALS = 256
+MAX_INTERVALS = 512  # after refinement
 METRES_PER_INTERVAL = 0.75
 RADIANS_PER_INTERVAL = math.pi / 8
 #: refine when halving the shortest allowed intervals is predicted to improve the objective
 #: (duration or torque-squared integral) by more than this fraction of it (see
 #: :func:`mesh_limited_segments`)
 MESH_GAIN_TOLERANCE = 3.5e-3
-INTERVAL_BUCKETS = (4, 5, 6, 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80, 96, 112, 128)
+INTERVAL_BUCKETS = (
+    *(4, 5, 6, 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80, 96, 112, 128),
+    *(160, 192, 224, 256, 320, 384, 448, 512),
+)
 
 
 def active_families(problem: PlanProblem, *, use_corridor: bool = True) -> tuple[str, ...]:
@@ -96,9 +103,10 @@ def interval_need(problem: PlanProblem) -> FloatArray:
 
 
 def mesh_intervals(problem: PlanProblem) -> tuple[int, ...]:
-    """Intervals per segment: 2 + length / 0.75 m + turning / (pi/8), bucketed, in [4, 64].
+    """Intervals per segment: 2 + length / 0.75 m + turning / (pi/8), bucketed, in
+    [MIN_INTERVALS, MAX_INITIAL_INTERVALS] = [4, 256].
 
-    Refinement (in :func:`planners.solve.plan`) may double a segment up to 128.
+    Refinement (in :func:`planners.solve.plan`) may double a segment up to MAX_INTERVALS.
 
     Turning of a segment is half the heading change at each of its ends (chord directions,
     or the given headings at the ends).

@@ -1,10 +1,15 @@
-"""Long legs: the heading may not wind by 2 pi where the eq. 9 rows cannot see it.
+"""Long legs (tens to hundreds of metres): the heading may not wind by 2 pi where the eq. 9
+rows cannot see it, and a long segment gets the intervals its ends need.
 
 The rows read the heading psi only through cos psi and sin psi, so on a long straight leg a
 heading wound by a turn or two meets them as well as a straight one; without bounds IPOPT's
 early steps on long intervals found such plans (a spin of 19 rad on a 50 m x 50 m L, 52 rad
 on a 300 m leg), which the dense check then rejected. The heading at every point is bounded
 to the guess's range on its segment widened by HEADING_SLACK (:func:`planners.bounds.nlp_bounds`).
+
+A 300 m leg into a stop, capped at 64 intervals (128 after refinement), passed the torque
+limit by 0.2 % between the points where it brakes (``acceptable``); MAX_INITIAL_INTERVALS and
+MAX_INTERVALS of :mod:`planners.mesh` are 256 and 512.
 """
 
 from __future__ import annotations
@@ -25,10 +30,12 @@ from tests.planners.test_fleet import _check_plan
 LIMITS = {"motor_torque": 0.6, "speed": 1.5}
 
 
-def _route(points: list[tuple[float, float]]) -> PlanProblem:
-    return PlanProblem.from_request(
-        {"waypoints": [{"x": x, "y": y} for x, y in points], "limits": LIMITS}
-    )
+def _route(points: list[tuple[float, float]], stop: bool = False) -> PlanProblem:
+    """The route through ``points``, with a stop at each interior point if ``stop``."""
+    waypoints: list[dict[str, float | bool]] = [{"x": x, "y": y} for x, y in points]
+    for w in waypoints[1:-1]:
+        w["stop"] = stop
+    return PlanProblem.from_request({"waypoints": waypoints, "limits": LIMITS})
 
 
 @pytest.mark.parametrize(
@@ -38,10 +45,11 @@ def _route(points: list[tuple[float, float]]) -> PlanProblem:
         ([(0.0, 0.0), (300.0, 0.0), (500.0, 20.0)], math.atan2(20.0, 200.0)),
     ],
 )
+@pytest.mark.parametrize("stop", [False, True])
 def test_long_legs_are_driven_without_winding_the_heading(
-    points: list[tuple[float, float]], turn: float
+    points: list[tuple[float, float]], turn: float, stop: bool
 ) -> None:
-    problem = _route(points)
+    problem = _route(points, stop=stop)
     res = plan(problem, cache=TranscriptionCache())
     assert res.status is PlanStatus.optimal, res.message
     _check_plan(problem, res)
@@ -51,7 +59,7 @@ def test_long_legs_are_driven_without_winding_the_heading(
     assert float(np.ptp(tr.heading)) <= turn + 0.3
     # cruising at the speed limit: the legs' length / v_max, plus starting and stopping
     length = sum(math.dist(a, b) for a, b in itertools.pairwise(points))
-    assert length / 1.5 - 1.0 < res.duration < length / 1.5 + 4.0
+    assert length / 1.5 - 1.0 < res.duration < length / 1.5 + (6.0 if stop else 4.0)
 
 
 def test_heading_bounds_are_the_guess_range_of_each_segment_widened() -> None:
