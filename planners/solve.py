@@ -941,22 +941,48 @@ def plan(
             hint_key, WarmStart(key, whole.run.w, whole.run.lam_x, whole.run.lam_g)
         )
     status = asm.status
+    drift = _drift_note(problem, samples)
     msg = (
         "optimal"
         if status is PlanStatus.optimal
         else "IPOPT stopped at its acceptable tolerance (1e-4 instead of 1e-5) on a part of "
-        "the route; every check of the plan passed"
+        "the route; " + ("every check of the plan passed" if drift is None else drift)
     )
     over = {k: v for k, v in dense.items() if v > 1 + DENSE_TOLERANCE}
     if over:
         worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))
         msg = f"between mesh points after refinement the plan still exceeds: {worst}"
+        msg += "" if drift is None else "; " + drift
         status = PlanStatus.acceptable
+    elif drift is not None and status is PlanStatus.optimal:
+        msg, status = drift, PlanStatus.acceptable
     if asm.cut_short:
         msg = f"the time limit of {time_limit:.4g} s cut the refinement short; " + msg
         status = PlanStatus.acceptable
     info = _solver_info(ctx, asm.refinements)
     return build_result(problem, asm.sol, status, msg, info, dense, samples)
+
+
+def _drift_note(problem: PlanProblem, samples: PlanSamples) -> str | None:
+    """None when the open-loop re-simulation of the plan's torque references meets every
+    waypoint within :func:`planners.checks.drift_tolerance`, else what the answer says.
+
+    After the refinement, a plan that still drifts open loop is one whose robot amplifies
+    small errors: eq. 9 has omegadot = a54 V omega + m5 (M_R' - M_L') with a54 = -m1 a / J,
+    positive when the centre of mass lies behind the wheel axle (com_offset a < 0), so on a
+    straight line a yaw-rate error grows like exp(a54 V t): the default robot with a = -0.1 m
+    at 1.5 m/s, e^1.8 per second (warehouse-aisles: 55 m off at a waypoint). The plan holds
+    every limit; only a closed loop follows it."""
+    worst = float(np.max(samples.resim_errors)) if samples.resim_errors.size else 0.0
+    tol = drift_tolerance(problem)
+    if worst <= tol:
+        return None
+    return (
+        f"driven open loop, the torque references miss a waypoint by {worst:.3g} m in "
+        f"re-simulation (tolerance {tol:.3g} m), after refinement: this robot amplifies small "
+        "errors (as one whose centre of mass lies behind its wheel axle does); follow the plan "
+        "with closed-loop tracking (ask for 'gains')"
+    )
 
 
 def _reserve(problem: PlanProblem, guess: PathGuess) -> float:

@@ -426,3 +426,20 @@ def test_valid_edge_values_are_accepted() -> None:
     assert PlanProblem.from_request(_valid()).limits.torque_rate == pytest.approx(0.6 / 0.05)
     energy = PlanProblem.from_request({**_valid(), "objective": "energy", "duration": 4.0})
     assert energy.objective == Objective.energy
+
+
+def test_a_robot_unstable_open_loop_is_told_to_track_the_plan() -> None:
+    """Centre of mass 0.1 m behind the wheel axle: eq. 9's a54 = -m1 a / J > 0 feeds a
+    yaw-rate error back (e^1.8 per second at 1.5 m/s), so the plan's own torque references
+    driven open loop end tens of metres off whatever the mesh. The plan holds its limits;
+    the answer is ``acceptable`` and says to track it in closed loop (it said ``optimal``
+    with 55 m of re-simulation error). The same route with the default robot drifts < 1 cm."""
+    body = scenario_request("warehouse-aisles")
+    rear = plan(PlanProblem.from_request({**body, "robot": {"com_offset": -0.1}}))
+    assert rear.status is PlanStatus.acceptable, rear.message
+    assert rear.verification is not None and rear.verification.resim_max_waypoint_error > 1.0
+    assert "closed-loop tracking" in rear.message and "'gains'" in rear.message
+    assert max(rear.verification.dense_limit_ratios.values()) <= 1.001
+    front = plan(PlanProblem.from_request(body))
+    assert front.status is PlanStatus.optimal
+    assert front.verification is not None and front.verification.resim_max_waypoint_error < 0.01
