@@ -605,7 +605,8 @@ def _repair(
             return
         tried = {k for k in targets if first <= k < last}
         done = _repair_span(ctx, asm, first, last, new, tried, optional, keep)
-        if done is False and not ctx.fixed and (first > 0 or last < S):
+        retry = time.perf_counter() < ctx.deadline and not ctx.fixed
+        if done is False and retry and (first > 0 or last < S):
             # its fixed end states may leave the span no room (REPAIR_MAX_ITERATIONS spent):
             # once more with a segment more on each side, on their own intervals
             wider = (max(first - 1, 0), min(last + 1, S))
@@ -977,10 +978,16 @@ def _drift_note(problem: PlanProblem, samples: PlanSamples) -> str | None:
     tol = drift_tolerance(problem)
     if worst <= tol:
         return None
+    a54 = problem.robot.a54
+    why = (
+        f"this robot amplifies small errors: its centre of mass lies behind its wheel axle "
+        f"(eq. 9's a54 = {a54:.3g} 1/m > 0)"
+        if a54 > 0.0
+        else "the error did not fall below it as the mesh was refined"
+    )
     return (
         f"driven open loop, the torque references miss a waypoint by {worst:.3g} m in "
-        f"re-simulation (tolerance {tol:.3g} m), after refinement: this robot amplifies small "
-        "errors (as one whose centre of mass lies behind its wheel axle does); follow the plan "
+        f"re-simulation (tolerance {tol:.3g} m) after refinement; {why}; follow the plan "
         "with closed-loop tracking (ask for 'gains')"
     )
 

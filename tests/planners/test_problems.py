@@ -439,6 +439,7 @@ def test_a_robot_unstable_open_loop_is_told_to_track_the_plan() -> None:
     assert rear.status is PlanStatus.acceptable, rear.message
     assert rear.verification is not None and rear.verification.resim_max_waypoint_error > 1.0
     assert "closed-loop tracking" in rear.message and "'gains'" in rear.message
+    assert "centre of mass lies behind its wheel axle" in rear.message
     assert max(rear.verification.dense_limit_ratios.values()) <= 1.001
     front = plan(PlanProblem.from_request(body))
     assert front.status is PlanStatus.optimal
