@@ -57,21 +57,23 @@ def idle_cores(reads: int = IDLE_READS, pause: float = IDLE_READ_PAUSE) -> int:
     2-core machine). So it is read up to ``reads`` times, ``pause`` seconds apart, and the
     most idle cores seen count; a core that another task keeps busy is busy at every read.
     """
-    cores = 0
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (OSError, AttributeError):
+        return 0
     best = 0
     for attempt in range(max(1, reads)):
         if attempt:
             time.sleep(pause)
         try:
-            cores = cores or len(os.sched_getaffinity(0))
             with open("/proc/loadavg", encoding="ascii") as f:
                 running = int(f.read().split()[3].split("/")[0])
-        except (OSError, ValueError, IndexError, AttributeError):
+        except (OSError, ValueError, IndexError):
             return 0
         best = max(best, cores - running)
         if best >= cores - 1:
             break  # nothing else runs: no read can see more
-    return max(0, best)
+    return best
 
 
 def can_fork() -> bool:

@@ -580,8 +580,9 @@ def inner_positions(states: np.ndarray, h: np.ndarray) -> np.ndarray:
 
         p_i = p_0 + h sum_k A[i, k] V_k (cos psi_k, sin psi_k),   i = 1, 2,
 
-    with A the Radau integration matrix (:func:`planners.collocation.integrated_values`)
-    and k over the interval's three Radau points (the NLP's rows hold i = 3, the end)."""
+    with A the Radau integration matrix (:func:`planners.collocation.integration_matrix`,
+    applied by :func:`planners.collocation.integrated_values`) and k over the interval's
+    three Radau points (the NLP's rows hold i = 3, the end)."""
     N = h.size
     at = states[1:].reshape(N, DEGREE, NS)
     vel = np.stack(planar_velocity(at[:, :, 3], at[:, :, 2], np), axis=-1)  # (N, 3, 2)

@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -213,8 +212,7 @@ def _envelope_at(motor: MotorParams, speed: float, sign: float) -> float:
 
 
 def compute_envelope(motor: MotorParams) -> TorqueSpeedEnvelope:
-    """Compute the envelope by simulation (about a second for the default motor; a 5 V bus
-    4.3 s on one core), the motoring and the braking curve in two threads."""
+    """Compute the envelope by simulation (about a second for the default motor)."""
     t0 = _envelope_at(motor, 0.0, 1.0)
     top = FIRST_SPEED
     for _ in range(MAX_DOUBLINGS):
@@ -222,11 +220,8 @@ def compute_envelope(motor: MotorParams) -> TorqueSpeedEnvelope:
             break
         top *= 2.0
     speeds = list(np.linspace(0.0, top, N_SPEEDS))
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        # the motoring and the braking curve side by side (the kernel releases the GIL)
-        braking = pool.submit(lambda: [_envelope_at(motor, float(w), -1.0) for w in speeds])
-        mot = [t0] + [_envelope_at(motor, float(w), 1.0) for w in speeds[1:]]
-        brk = braking.result()
+    mot = [t0] + [_envelope_at(motor, float(w), 1.0) for w in speeds[1:]]
+    brk = [_envelope_at(motor, float(w), -1.0) for w in speeds]
     # refine where a curve drops steeply, so linear interpolation stays close to the truth
     for _ in range(MAX_REFINEMENTS):
         j = next(
@@ -242,10 +237,8 @@ def compute_envelope(motor: MotorParams) -> TorqueSpeedEnvelope:
             break
         w = 0.5 * (speeds[j] + speeds[j + 1])
         speeds.insert(j + 1, w)
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            m_w, b_w = pool.map(lambda sign, w=w: _envelope_at(motor, w, sign), (1.0, -1.0))
-        mot.insert(j + 1, m_w)
-        brk.insert(j + 1, b_w)
+        mot.insert(j + 1, _envelope_at(motor, w, 1.0))
+        brk.insert(j + 1, _envelope_at(motor, w, -1.0))
     speeds_a = np.asarray(speeds, dtype=np.float64)
     # a limit for the planner: never rising with speed (running minimum, conservative)
     mot_a = np.minimum.accumulate(np.asarray(mot, dtype=np.float64))
