@@ -50,6 +50,7 @@ ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     NUMBA_CACHE_DIR=/tmp/numba-cache \
+    PLANNER_ENVELOPE_DIR=/tmp/srm-envelopes \
     PLANNER_NATIVE_DIR=/srv/native \
     PLANNER_NATIVE=load \
     SRM_PROFILES_DIR=/srv/examples/profiles \

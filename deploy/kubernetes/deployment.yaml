@@ -62,6 +62,10 @@ spec:
               value: "120"
             - name: NUMBA_CACHE_DIR
               value: /tmp/numba-cache
+            # the torque-speed envelopes of motors other than the default one (2-7 s of
+            # simulation each), kept for the pod's other workers and restarted ones
+            - name: PLANNER_ENVELOPE_DIR
+              value: /tmp/srm-envelopes
             # the robot and motor profiles (GET /v1/profiles): the image's examples; mount a
             # ConfigMap of <name>.json files and point this at it for your own fleet
             - name: SRM_PROFILES_DIR

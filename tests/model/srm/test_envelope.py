@@ -1,19 +1,30 @@
-"""Torque-speed envelope: stored for the default motor, consistent with fresh simulations."""
+"""Torque-speed envelope: stored for the default motor, consistent with fresh simulations,
+kept on disk for later processes."""
 
 from __future__ import annotations
+
+import importlib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from model.srm.envelope import (
     DEFICIT_TOLERANCE,
+    TorqueSpeedEnvelope,
+    _cached,
+    _remember,
     _stored,
     envelope,
     envelope_torque,
     mean_torque,
+    motor_key,
     torque_speed_envelope,
 )
 from model.srm.params import MotorParams
+
+#: the module itself (``model.srm.envelope`` is also the name of the package's function)
+envelope_module = importlib.import_module("model.srm.envelope")
 
 
 def test_default_envelope_is_stored_for_these_parameters(motor: MotorParams) -> None:
@@ -43,3 +54,94 @@ def test_envelope_value_is_tracked_and_more_is_not(motor: MotorParams, speed: fl
     assert ok >= (1.0 - DEFICIT_TOLERANCE) * 0.98 * limit
     over = 1.3 * limit
     assert mean_torque(motor, speed, over) < (1.0 - DEFICIT_TOLERANCE) * over
+
+
+def _other_motor(motor: MotorParams, bus_voltage: float) -> MotorParams:
+    """The default motor at another bus voltage: an envelope nobody stored."""
+    return motor.model_copy(update={"bus_voltage": bus_voltage})
+
+
+def test_disk_cache_round_trip_is_exact(
+    motor: MotorParams, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("PLANNER_ENVELOPE_DIR", str(tmp_path / "envelopes"))
+    env = envelope(motor)
+    key = "0" * 64
+    _remember(key, env)
+    back = _cached(key)
+    assert back is not None
+    for name in ("speeds", "motoring", "braking"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(env, name))
+    assert back.base_speed == env.base_speed
+    assert _cached("1" * 64) is None  # another key has no file
+    # no temporary file is left beside the envelope
+    assert [p.name for p in (tmp_path / "envelopes").iterdir()] == [f"envelope-{key}.json"]
+
+
+def test_envelope_read_from_disk_is_not_computed_again(
+    motor: MotorParams, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An envelope an earlier process computed is read, not simulated again."""
+    monkeypatch.setenv("PLANNER_ENVELOPE_DIR", str(tmp_path))
+    other = _other_motor(motor, 47.25)
+    known = envelope(motor)
+    calls: list[MotorParams] = []
+
+    def compute(m: MotorParams) -> TorqueSpeedEnvelope:
+        calls.append(m)
+        return known
+
+    monkeypatch.setattr(envelope_module, "compute_envelope", compute)
+    # an earlier process: computes (here: the stand-in) and writes the file
+    assert envelope_module._cached(motor_key(other)) is None
+    first = envelope.__wrapped__(other)
+    assert calls == [other] and first is known
+    # a later process (the in-process memo bypassed): reads it, computes nothing
+    second = envelope.__wrapped__(other)
+    assert calls == [other]
+    np.testing.assert_array_equal(second.motoring, known.motoring)
+    assert second.base_speed == known.base_speed
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        "{not json",
+        "[1, 2]",
+        '{"motor_key": "KEY", "speeds": [0.0, 1.0], "motoring": [1.0], '
+        '"braking": [1.0, 0.5], "base_speed": 1.0}',
+        '{"motor_key": "KEY", "speeds": [0.0, 1.0], "motoring": [1.0, NaN], '
+        '"braking": [1.0, 0.5], "base_speed": 1.0}',
+        '{"motor_key": "KEY", "speeds": [1.0, 0.0], "motoring": [1.0, 0.5], '
+        '"braking": [1.0, 0.5], "base_speed": 1.0}',
+        '{"motor_key": "another", "speeds": [0.0, 1.0], "motoring": [1.0, 0.5], '
+        '"braking": [1.0, 0.5], "base_speed": 1.0}',
+    ],
+    ids=["not-json", "not-an-object", "lengths", "nan", "speeds-falling", "other-key"],
+)
+def test_a_bad_cache_file_is_ignored_and_replaced(
+    motor: MotorParams, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, content: str
+) -> None:
+    monkeypatch.setenv("PLANNER_ENVELOPE_DIR", str(tmp_path))
+    other = _other_motor(motor, 46.5)
+    key = motor_key(other)
+    path = tmp_path / f"envelope-{key}.json"
+    path.write_text(content.replace("KEY", key), "utf-8")
+    known = envelope(motor)
+    monkeypatch.setattr(envelope_module, "compute_envelope", lambda m: known)
+    got = envelope.__wrapped__(other)
+    assert got is known
+    replaced = envelope_module._cached(key)
+    assert replaced is not None
+    np.testing.assert_array_equal(replaced.speeds, known.speeds)
+
+
+def test_an_unwritable_cache_costs_only_the_cache(
+    motor: MotorParams, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("", "utf-8")
+    monkeypatch.setenv("PLANNER_ENVELOPE_DIR", str(blocker / "envelopes"))
+    known = envelope(motor)
+    monkeypatch.setattr(envelope_module, "compute_envelope", lambda m: known)
+    assert envelope.__wrapped__(_other_motor(motor, 45.75)) is known
