@@ -12,7 +12,8 @@ stops, a corridor on some, a goal heading on some; ``motor_torque`` 0.6 N m, ``s
 A. ``plan()`` in this process, each route once (the process has solved other routes before,
    never this one; solver structures built for earlier routes stay cached, as in a service,
    and the process first builds the common NLPs as a service worker does in its warm-up,
-   ``planners.warm_up``).
+   ``planners.warm_up``). The sizes are interleaved (the first route of every N, then the
+   second of every N, ...), so that the machine's drift falls on every N alike.
    Per route: wall time, the share spent building NLPs, IPOPT iterations, status, duration,
    open-loop re-simulation error; and TOPP-RA (``bench/toppra_baseline.py``: cubic spline,
    400 grid points) on the same waypoints in the same run: its wall time and duration. Per N:
@@ -152,8 +153,12 @@ def section_a(sizes: list[int], routes: int, seed0: int) -> tuple[list[Row], lis
         f"{'dense':>7s} {'TOPP ms':>7s}"
     )
     rows: list[Row] = []
-    for n in sizes:
-        for k in range(routes):
+    # the sizes interleaved (every N's k-th route, then every N's next one), so that this
+    # machine's drift in speed over the minutes of the section falls on every N alike: a
+    # slower minute spent on the N=200 routes alone moved the growth p50(200) / p50(50)
+    # from 3.2 to 4.6 between two runs of the same code
+    for k in range(routes):
+        for n in sizes:
             seed = seed0 + k
             r = plan_row(n, seed, warehouse_route(n, seed))
             rows.append(r)
