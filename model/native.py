@@ -36,6 +36,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from model.cache_dirs import cache_dir
+
 log = logging.getLogger(__name__)
 
 #: compiler flags: optimised, position independent, IEEE arithmetic kept exactly
@@ -53,11 +55,7 @@ def mode() -> str:
 
 def library_dir() -> Path:
     """Where the compiled libraries are kept (module docstring)."""
-    explicit = os.environ.get("PLANNER_NATIVE_DIR")
-    if explicit:
-        return Path(explicit)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "srm-planner" / "native"
+    return cache_dir("PLANNER_NATIVE_DIR", "native")
 
 
 def compiler() -> str | None:

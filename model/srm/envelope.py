@@ -68,6 +68,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from model import cache_dirs
 from model.srm.harness import constant_speed_run
 from model.srm.motor import DEFAULT_CONTROL_PERIOD, DEFAULT_STEP
 from model.srm.params import MotorParams, _profile_data, default_motor
@@ -294,12 +295,9 @@ def _stored(motor: MotorParams) -> TorqueSpeedEnvelope | None:
 
 def cache_dir() -> Path:
     """Where computed envelopes are kept (module docstring): ``PLANNER_ENVELOPE_DIR``, by
-    default ``$XDG_CACHE_HOME/srm-planner/envelopes`` or ``~/.cache/srm-planner/envelopes``."""
-    explicit = os.environ.get("PLANNER_ENVELOPE_DIR")
-    if explicit:
-        return Path(explicit)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "srm-planner" / "envelopes"
+    default ``$XDG_CACHE_HOME/srm-planner/envelopes`` or ``~/.cache/srm-planner/envelopes``
+    (:func:`model.cache_dirs.cache_dir`)."""
+    return cache_dirs.cache_dir("PLANNER_ENVELOPE_DIR", "envelopes")
 
 
 def _cache_path(key: str) -> Path:
