@@ -40,25 +40,15 @@ parameters, of these settings and of the simulation code, and is used only when 
 ``python -m model.srm envelope --write``.
 
 Any other motor's envelope (a request's own ``motor`` with ``limits.motor_envelope``, a
-profile's motor) costs 2-7 s of simulation the first time. Each computed envelope is also
-written to :func:`cache_dir` as ``envelope-<motor_key>.json`` (to a temporary name, then
-renamed into place, so that a process never reads a partial file), and an envelope found
-there under the same key is used instead of computing it again: the service's other
-workers, a worker started after a crash and a restarted service (when the directory
-outlives it) read it in milliseconds. The floats are written as their shortest exact
-representation, so a read envelope equals the computed one bit for bit. A file that does
-not parse, does not hold an envelope or was made for another key is ignored (and replaced);
-a directory that cannot be written costs only the cache.
+profile's motor) costs 2-7 s of simulation the first time; each one computed is kept on disk
+under its :func:`motor_key` and read by later processes (:mod:`model.srm.envelope_cache`,
+a module of its own so that editing it does not change the key).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import logging
-import math
-import os
-import tempfile
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -68,14 +58,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from model import cache_dirs
+from model.srm import envelope_cache
 from model.srm.harness import constant_speed_run
 from model.srm.motor import DEFAULT_CONTROL_PERIOD, DEFAULT_STEP
 from model.srm.params import MotorParams, _profile_data, default_motor
 from model.srm.tables import drive_tables, torque_sharing_of
 
 FloatArray = NDArray[np.float64]
-log = logging.getLogger(__name__)
 
 ENVELOPE_VERSION = 1
 DEFICIT_TOLERANCE = 0.02
@@ -293,86 +282,22 @@ def _stored(motor: MotorParams) -> TorqueSpeedEnvelope | None:
     )
 
 
-def cache_dir() -> Path:
-    """Where computed envelopes are kept (module docstring): ``PLANNER_ENVELOPE_DIR``, by
-    default ``$XDG_CACHE_HOME/srm-planner/envelopes`` or ``~/.cache/srm-planner/envelopes``
-    (:func:`model.cache_dirs.cache_dir`)."""
-    return cache_dirs.cache_dir("PLANNER_ENVELOPE_DIR", "envelopes")
-
-
-def _cache_path(key: str) -> Path:
-    return cache_dir() / f"envelope-{key}.json"
-
-
-def _from_entry(entry: Any, key: str) -> TorqueSpeedEnvelope | None:
-    """The envelope a cache file's ``entry`` holds for ``key``, or None when it holds none:
-    another key, missing fields, arrays of unequal length or fewer than two points, values
-    that are not finite, torques below zero, or speeds not rising from 0."""
-    if not isinstance(entry, dict) or entry.get("motor_key") != key:
-        return None
-    try:
-        speeds, mot, brk = (
-            np.asarray(entry[name], dtype=np.float64) for name in ("speeds", "motoring", "braking")
-        )
-        base = float(entry["base_speed"])
-    except (KeyError, TypeError, ValueError):
-        return None
-    arrays = (speeds, mot, brk)
-    if any(a.ndim != 1 or a.shape != speeds.shape for a in arrays) or speeds.size < 2:
-        return None
-    if not (all(np.all(np.isfinite(a)) for a in arrays) and math.isfinite(base)):
-        return None
-    if speeds[0] != 0.0 or np.any(np.diff(speeds) <= 0.0) or np.any(mot < 0) or np.any(brk < 0):
-        return None
-    return TorqueSpeedEnvelope(speeds=speeds, motoring=mot, braking=brk, base_speed=base)
-
-
-def _cached(key: str) -> TorqueSpeedEnvelope | None:
-    """The envelope of ``key`` in :func:`cache_dir`, if a valid one is there."""
-    try:
-        entry = json.loads(_cache_path(key).read_text("utf-8"))
-    except (OSError, ValueError):
-        return None
-    return _from_entry(entry, key)
-
-
-def _remember(key: str, env: TorqueSpeedEnvelope) -> None:
-    """Write ``env`` to :func:`cache_dir` under ``key`` (atomically; errors only logged)."""
-    entry = {
-        "motor_key": key,
-        "speeds": [float(x) for x in env.speeds],
-        "motoring": [float(x) for x in env.motoring],
-        "braking": [float(x) for x in env.braking],
-        "base_speed": float(env.base_speed),
-    }
-    path = _cache_path(key)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".envelope-", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                json.dump(entry, fh)
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
-    except OSError as exc:
-        log.debug("envelope cache %s not written: %s", path, exc)
-
-
 @cache
 def envelope(motor: MotorParams) -> TorqueSpeedEnvelope:
     """The motor's envelope: stored (default motor), cached on disk by an earlier process
-    (:func:`cache_dir`) or computed, once per process."""
+    (:mod:`model.srm.envelope_cache`) or computed, once per process."""
     stored = _stored(motor)
     if stored is not None:
         return stored
     key = motor_key(motor)
-    found = _cached(key)
+    found = envelope_cache.read(key)
     if found is not None:
-        return found
+        speeds, motoring, braking, base = found
+        return TorqueSpeedEnvelope(
+            speeds=speeds, motoring=motoring, braking=braking, base_speed=base
+        )
     env = compute_envelope(motor)
-    _remember(key, env)
+    envelope_cache.write(key, env.speeds, env.motoring, env.braking, env.base_speed)
     return env
 
 

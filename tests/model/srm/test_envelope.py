@@ -12,8 +12,6 @@ import pytest
 from model.srm.envelope import (
     DEFICIT_TOLERANCE,
     TorqueSpeedEnvelope,
-    _cached,
-    _remember,
     _stored,
     envelope,
     envelope_torque,
@@ -21,6 +19,7 @@ from model.srm.envelope import (
     motor_key,
     torque_speed_envelope,
 )
+from model.srm.envelope_cache import read, write
 from model.srm.params import MotorParams
 
 #: the module itself (``model.srm.envelope`` is also the name of the package's function)
@@ -67,13 +66,13 @@ def test_disk_cache_round_trip_is_exact(
     monkeypatch.setenv("PLANNER_ENVELOPE_DIR", str(tmp_path / "envelopes"))
     env = envelope(motor)
     key = "0" * 64
-    _remember(key, env)
-    back = _cached(key)
+    write(key, env.speeds, env.motoring, env.braking, env.base_speed)
+    back = read(key)
     assert back is not None
-    for name in ("speeds", "motoring", "braking"):
-        np.testing.assert_array_equal(getattr(back, name), getattr(env, name))
-    assert back.base_speed == env.base_speed
-    assert _cached("1" * 64) is None  # another key has no file
+    for got, want in zip(back, (env.speeds, env.motoring, env.braking), strict=False):
+        np.testing.assert_array_equal(got, want)
+    assert back[3] == env.base_speed
+    assert read("1" * 64) is None  # another key has no file
     # no temporary file is left beside the envelope
     assert [p.name for p in (tmp_path / "envelopes").iterdir()] == [f"envelope-{key}.json"]
 
@@ -93,7 +92,7 @@ def test_envelope_read_from_disk_is_not_computed_again(
 
     monkeypatch.setattr(envelope_module, "compute_envelope", compute)
     # an earlier process: computes (here: the stand-in) and writes the file
-    assert envelope_module._cached(motor_key(other)) is None
+    assert read(motor_key(other)) is None
     first = envelope.__wrapped__(other)
     assert calls == [other] and first is known
     # a later process (the in-process memo bypassed): reads it, computes nothing
@@ -131,9 +130,9 @@ def test_a_bad_cache_file_is_ignored_and_replaced(
     monkeypatch.setattr(envelope_module, "compute_envelope", lambda m: known)
     got = envelope.__wrapped__(other)
     assert got is known
-    replaced = envelope_module._cached(key)
+    replaced = read(key)
     assert replaced is not None
-    np.testing.assert_array_equal(replaced.speeds, known.speeds)
+    np.testing.assert_array_equal(replaced[0], known.speeds)
 
 
 def test_an_unwritable_cache_costs_only_the_cache(
