@@ -272,14 +272,15 @@ def _stored(motor: MotorParams) -> TorqueSpeedEnvelope | None:
         entry = _profile_data("default_motor.json").get("envelope")
     except (FileNotFoundError, json.JSONDecodeError):  # pragma: no cover - broken install
         return None
-    if not entry or entry.get("motor_key") != motor_key(motor):
+    return _from_curves(envelope_cache.curves_of(entry, motor_key(motor)))
+
+
+def _from_curves(curves: envelope_cache.Curves | None) -> TorqueSpeedEnvelope | None:
+    """The envelope of ``curves`` (:func:`model.srm.envelope_cache.curves_of`), if any."""
+    if curves is None:
         return None
-    return TorqueSpeedEnvelope(
-        speeds=np.asarray(entry["speeds"], dtype=np.float64),
-        motoring=np.asarray(entry["motoring"], dtype=np.float64),
-        braking=np.asarray(entry["braking"], dtype=np.float64),
-        base_speed=float(entry["base_speed"]),
-    )
+    speeds, motoring, braking, base = curves
+    return TorqueSpeedEnvelope(speeds=speeds, motoring=motoring, braking=braking, base_speed=base)
 
 
 @cache
@@ -290,12 +291,9 @@ def envelope(motor: MotorParams) -> TorqueSpeedEnvelope:
     if stored is not None:
         return stored
     key = motor_key(motor)
-    found = envelope_cache.read(key)
+    found = _from_curves(envelope_cache.read(key))
     if found is not None:
-        speeds, motoring, braking, base = found
-        return TorqueSpeedEnvelope(
-            speeds=speeds, motoring=motoring, braking=braking, base_speed=base
-        )
+        return found
     env = compute_envelope(motor)
     envelope_cache.write(key, env.speeds, env.motoring, env.braking, env.base_speed)
     return env

@@ -47,8 +47,9 @@ def path_of(key: str) -> Path:
 
 
 def curves_of(entry: Any, key: str) -> Curves | None:
-    """The envelope a file's parsed ``entry`` holds for ``key``, or None when it holds none
-    (module docstring)."""
+    """The envelope a parsed ``entry`` holds for ``key``, or None when it holds none (module
+    docstring): a cache file's, or the ``"envelope"`` entry stored for the default motor in
+    ``model/data/default_motor.json``, which has the same fields."""
     if not isinstance(entry, dict) or entry.get("motor_key") != key:
         return None
     try:
