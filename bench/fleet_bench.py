@@ -119,6 +119,20 @@ def verdict(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
 
+#: words of the planner's messages that name why a plan is ``acceptable`` and not
+#: ``optimal``: a limit still exceeded between mesh points, IPOPT's acceptable tolerance, the
+#: time limit, the open-loop drift note (``planners.solve._drift_note``)
+NAMED_REASONS = ("exceeds", "acceptable tolerance", "time limit", "miss a waypoint")
+
+
+def named_reason(status: str, message: str) -> bool:
+    """Whether a plan of ``status`` is one the benches accept: ``optimal``, or ``acceptable``
+    with a named reason (:data:`NAMED_REASONS`)."""
+    return status == "optimal" or (
+        status == "acceptable" and any(x in message for x in NAMED_REASONS)
+    )
+
+
 def plan_row(n: int, seed: int, req: dict[str, Any]) -> Row:
     problem = PlanProblem.from_request(req)
     tr = toppra_plan(problem)
@@ -212,10 +226,8 @@ def section_a(sizes: list[int], routes: int, seed0: int) -> tuple[list[Row], lis
         f"{verdict(share <= BUILD_SHARE_TARGET)}"
     )
     bad = [r for r in rows if r.status not in ("optimal", "acceptable")]
-    reasons = ("exceeds", "acceptable tolerance", "time limit")
-    unnamed = [
-        r for r in rows if r.status == "acceptable" and not any(x in r.message for x in reasons)
-    ]
+    acceptable = [r for r in rows if r.status == "acceptable"]
+    unnamed = [r for r in acceptable if not named_reason(r.status, r.message)]
     verdicts.append(
         f"statuses: {len(rows) - len(bad)}/{len(rows)} with a plan, {len(unnamed)} acceptable "
         f"without a named reason: {verdict(not bad and not unnamed)}"

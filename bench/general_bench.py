@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from bench.fleet_bench import named_reason
 from bench.toppra_baseline import toppra_plan
 from examples.general_routes import general_route
 from planners import PlanProblem, PlanStatus, plan, warm_up
@@ -168,10 +169,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{pct(comparable, 50):.3f}, max {max(comparable):.3f}"
         )
     planned = [r for r in rows if r.status in ("optimal", "acceptable")]
-    reasons = ("exceeds", "acceptable tolerance", "time limit")
-    unnamed = [
-        r for r in planned if r.status == "acceptable" and not any(x in r.message for x in reasons)
-    ]
+    unnamed = [r for r in planned if not named_reason(r.status, r.message)]
     loose = [r for r in rows if r.status == "optimal" and not r.dense_max <= DENSE_OK]
     # an acceptable plan may still exceed the limits it names (its message)
     over = [

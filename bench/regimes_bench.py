@@ -42,13 +42,11 @@ from dataclasses import asdict
 from itertools import product
 from typing import Any
 
-from bench.fleet_bench import Row, pct, plan_row, verdict
+from bench.fleet_bench import Row, named_reason, pct, plan_row, verdict
 from examples.warehouse_routes import LIMITS, warehouse_route
 from model.params import default_robot
 from planners import warm_up
 
-#: acceptable only with one of these in its message (a named reason)
-REASONS = ("exceeds", "acceptable tolerance", "time limit", "drift", "miss")
 DURATION_OK = 1.005
 
 
@@ -130,12 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         f"\nslowest regime: {worst}, p95 {worst_p95:.1f}x TOPP-RA = "
         f"{worst_p95 / table[0][1]:.1f} x the fleet regime's {table[0][1]:.1f}x"
     )
-    planned = [
-        (n, r)
-        for n, r in all_rows
-        if r.status == "optimal"
-        or (r.status == "acceptable" and any(x in r.message for x in REASONS))
-    ]
+    planned = [(n, r) for n, r in all_rows if named_reason(r.status, r.message)]
     print(
         f"a plan for every route, acceptable only with a named reason: "
         f"{len(planned)}/{len(all_rows)}: {verdict(len(planned) == len(all_rows))}"
