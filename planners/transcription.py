@@ -62,7 +62,7 @@ routes (bench/README.md). :meth:`Layout.unpack` computes the interior positions 
 same formula.
 
 Parameter vector ``q = (robot p [NP], T_scale, w_time, w_energy, w_reg, u_scale, R,
-w_mesh / N, then per interval (phi_j, tau_ref,k, a_j, b_j, W_k [2], W_k+1 [2]))``.
+w_mesh / N, then per interval (phi_j, tau_ref,k, a_j, b_j, W_k [2], W_k+1 [2], w_rest,j))``.
 
 Rows of interval j, in order (:data:`ROW_KINDS`): collocation defects (5 x 3, or 3 x 3 + 2
 without the interior positions; = 0); at its three Radau points and at its midpoint
@@ -86,7 +86,8 @@ The start point is not an interval's Radau point; its state is fixed by bounds.
 Objective:  w_time sum h_j + w_energy int (T_L^2 + T_R^2) / T_scale^2 dt
             + w_reg int (u_L^2 + u_R^2) / u_scale^2 dt   (exact: Radau quadrature, and
                                                           h u^2 = (T_j+1 - T_j)^2 / h)
-            + w_mesh mean_j ((h_j - phi_j tau_k) / (phi_j tau_ref,k))^2.
+            + w_mesh mean_j ((h_j - phi_j tau_k) / (phi_j tau_ref,k))^2
+            + sum_j w_rest,j ((T_L,j+1 + T_R,j+1) / T_scale)^2.
 
 The mesh term is a convex quadratic in (h, d) (tau_ref,k, a reference duration of segment
 k, is a parameter, see :func:`planners.bounds.nlp_parameters`). It makes the mesh unique
@@ -95,6 +96,20 @@ positive curvature along the mesh directions that the bilinear terms h_j f(z) of
 lack. Its price is a bias: the mesh moves less than it would for free, worth 0.05-0.25 % of
 the duration; the refinement's gain estimate (:func:`planners.mesh.mesh_limited_segments`)
 counts its pull.
+
+**The rest term.** At a stop of a forward-only plan (V >= 0) the speed has a minimum, 0,
+so its derivative vanishes there; eq. (9) at rest (V = omega = 0, where the friction terms
+vanish) reads Vdot = m4 eta n (T_L + T_R), so the torques at a rest must sum to zero. The
+collocation does not see it: V >= 0 holds at the Radau points only, and on new warehouse
+routes at 0.5 m/s the NLP ended the braking at the last interval's second Radau point with
+T_L + T_R = 0.12-0.26 N m at the stop (20-40 % of T_max), the cubic of V between that point
+and the stop dipping to -0.5..-5.8 mm/s; refining the mesh halved the dip each time, and
+every such segment took one to three more solves (and a plan could end `optimal` with V at
+-1.4 mm/s). The term w_rest,j ((T_L + T_R) / T_scale)^2 at the end of each interval that
+ends at a rest (w_rest,j = :data:`planners.bounds.REST_WEIGHT`, else 0: a per-interval
+parameter, so no structure changes) holds the sum there to about 1 % of T_max: a
+penalty, not a row, because a row in every interval would cost every interval's KKT system
+two dimensions for the few that end at a stop.
 """
 
 from __future__ import annotations
@@ -141,8 +156,8 @@ NS = NZ - NU  #: vehicle states per point (x, y, psi, V, omega)
 #: w_mesh / N
 N_QEXTRA = 7
 NQG = NP + N_QEXTRA
-#: per-interval parameters: phi_j, tau_ref,k, a_j, b_j, W_k (2), W_k+1 (2)
-NQL = 8
+#: per-interval parameters: phi_j, tau_ref,k, a_j, b_j, W_k (2), W_k+1 (2), w_rest,j
+NQL = 9
 TAIL = 1  #: d_N
 #: the position columns (x, y) of a state
 POSITION = slice(0, 2)
@@ -556,10 +571,15 @@ class Layout:
             w[self.e_index] = e
         return w
 
-    def interval_parameters(self, tau_ref: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
+    def interval_parameters(
+        self, tau_ref: np.ndarray, waypoints: np.ndarray, rest_weight: np.ndarray | None = None
+    ) -> np.ndarray:
         """The per-interval part of q, shape (N * NQL,): for each interval phi_j,
-        tau_ref,k, a_j, b_j and its segment's end points W_k, W_k+1 (``waypoints`` (S+1, 2))."""
+        tau_ref,k, a_j, b_j, its segment's end points W_k, W_k+1 (``waypoints`` (S+1, 2))
+        and the weight w_rest,j [s] of the rest term at its end (``rest_weight`` (N,),
+        default none: module docstring)."""
         seg = self.segment_of_interval()
+        rest = np.zeros(self.n_intervals) if rest_weight is None else rest_weight
         QL = np.column_stack(
             [
                 self.nominal_fractions(),
@@ -568,6 +588,7 @@ class Layout:
                 (~self.last_of_segment()).astype(float),
                 waypoints[seg],
                 waypoints[seg + 1],
+                np.asarray(rest, dtype=float),
             ]
         )
         return QL.reshape(-1)
@@ -739,7 +760,7 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
     p = qg[:NP]
     T_scale, w_time, w_energy, w_reg, u_scale, rate, w_mesh_n = (qg[NP + i] for i in range(7))
     phi, tau_ref, a, b = ql[0], ql[1], ql[2], ql[3]
-    w0, w1 = ql[4:6], ql[6:8]
+    w0, w1, w_rest = ql[4:6], ql[6:8], ql[8]
     o = sh.head
     T_prev, c_prev = v[NS : NS + NU], v[NS + NU]
     T_next = v[o + sh.t_offset : o + sh.t_offset + NU]
@@ -818,6 +839,7 @@ def interval_sx_functions(families: tuple[str, ...]) -> IntervalFunctions:
         + w_energy * energy / T_scale**2
         + w_reg * ca.sumsqr(T_next - T_prev) / h / u_scale**2
         + w_mesh_n * ((h - phi * d_j) / (phi * tau_ref)) ** 2
+        + w_rest * ((T_next[0] + T_next[1]) / T_scale) ** 2
     )
     lam_f = ca.SX.sym("lam_f")
     lam_g = ca.SX.sym("lam_g", g.numel())
