@@ -15,6 +15,7 @@ from planners.constraints import (
     CORRIDOR,
     MOTOR_TORQUE,
     POINT_FAMILIES,
+    SPEED,
     PointFamily,
     limit_samples,
 )
@@ -102,13 +103,15 @@ class DenseCheck:
     """The limits on a dense grid: ``ratios`` max |row| / limit by limit name, ``bad`` the
     segments where some limit is exceeded beyond DENSE_TOLERANCE, ``segment_ratios`` the
     ratio per segment (S,) of each row family whose limit is given (:func:`row_families`,
-    by name), and ``others`` the segments of ``bad`` where a limit other than a row
-    family's is exceeded."""
+    by name), ``others`` the segments of ``bad`` where a limit other than a row
+    family's is exceeded, and ``reverse`` the largest backward speed [m/s] of a
+    forward-only plan (:meth:`planners.constraints.Speed.reverse`; no ratio shows it)."""
 
     ratios: dict[str, float]
     bad: set[int]
     segment_ratios: dict[str, FloatArray]
     others: set[int]
+    reverse: float = 0.0
 
 
 def dense_check(
@@ -168,7 +171,8 @@ def dense_limits(problem: PlanProblem, sol: Solution, grid: SampleGrid | None = 
         used = lane_ratios(problem, z[:, 0:2], seg, lanes)
         ratios[CORRIDOR.name] = float(np.max(used))
         others.update(int(s) for s in np.unique(seg[used > 1 + DENSE_TOLERANCE]))
-    return DenseCheck(ratios, rows | others, per_segment, others)
+    reverse = SPEED.reverse(problem, vals[:, SPEED.columns])
+    return DenseCheck(ratios, rows | others, per_segment, others, reverse)
 
 
 def segment_at(sol: Solution, t: FloatArray) -> np.ndarray:

@@ -273,8 +273,22 @@ class Speed(PointFamily):
         over = super().exceeded(problem, values, tolerance)
         if problem.allow_reverse:
             return over
+        return over | (values[:, 0] < -self.reverse_tolerance(problem, tolerance))
+
+    @staticmethod
+    def reverse_tolerance(problem: PlanProblem, tolerance: float) -> float:
+        """How far [m/s] V of a forward-only plan may fall below zero for a relative
+        ``tolerance``: that share of v_max, or of 1 m/s without a speed limit."""
         scale = problem.limits.speed if problem.limits.speed is not None else 1.0
-        return over | (values[:, 0] < -tolerance * scale)
+        return tolerance * scale
+
+    @staticmethod
+    def reverse(problem: PlanProblem, values: FloatArray) -> float:
+        """The largest backward speed [m/s] among the samples ``values`` (K, 1) of V of a
+        forward-only plan (0 where none, and whenever ``allow_reverse``)."""
+        if problem.allow_reverse or values.size == 0:
+            return 0.0
+        return max(0.0, -float(np.min(values[:, 0])))
 
 
 class AngularSpeed(PointFamily):
@@ -530,6 +544,7 @@ def corridor_offsets(z: ca.SX, w0: ca.SX, w1: ca.SX) -> ca.SX:
 
 
 MOTOR_TORQUE = MotorTorque()
+SPEED = Speed()
 TORQUE_RATE = TorqueRate()
 CORRIDOR = Corridor()
 BOX_CORRIDOR = BoxCorridor()
@@ -538,7 +553,7 @@ BOX_CORRIDOR = BoxCorridor()
 #: :func:`limit_function` and the families' rows of g at a path point follow this order.
 REGISTRY: tuple[Family, ...] = (
     MOTOR_TORQUE,
-    Speed(),
+    SPEED,
     AngularSpeed(),
     MotorSpeed(),
     MotorPower(),

@@ -55,6 +55,7 @@ from planners.checks import (
     inconsistent_segments,
     lane_excess,
 )
+from planners.constraints import SPEED
 from planners.fallback import stop_and_turn
 from planners.forked import Helper, can_fork, idle_cores
 from planners.guess import PathGuess, initial_guess
@@ -693,10 +694,8 @@ def _tighten(asm: _Assembly, checked: _Checked) -> set[int]:
     return out
 
 
-def _refine(
-    ctx: _Context, asm: _Assembly, refine_gain: bool
-) -> tuple[dict[str, float], PlanSamples]:
-    """Checks and local repairs (module docstring, step 3); the final dense ratios and
+def _refine(ctx: _Context, asm: _Assembly, refine_gain: bool) -> tuple[DenseCheck, PlanSamples]:
+    """Checks and local repairs (module docstring, step 3); the final dense check and
     samples. When the rounds are spent and a row family still passes its limit between the
     points, one more round plans those segments again on their own mesh with its bounds
     tightened there (:func:`_tighten`)."""
@@ -711,25 +710,25 @@ def _refine(
             bad = mesh_limited_segments(gains, ctx.merit(asm.sol))
             optional = True
         if not bad:
-            return checked.dense.ratios, checked.samples
+            return checked.dense, checked.samples
         if time.perf_counter() > ctx.deadline:
             asm.cut_short = True
-            return checked.dense.ratios, checked.samples
+            return checked.dense, checked.samples
         asm.refinements += 1
         _repair(ctx, asm, bad, optional)
         if asm.cut_short:
             break
     checked = _checks(problem, asm.sol)
     if asm.cut_short or time.perf_counter() > ctx.deadline:
-        return checked.dense.ratios, checked.samples
+        return checked.dense, checked.samples
     tightened = _tighten(asm, checked)
     if not tightened:
-        return checked.dense.ratios, checked.samples
+        return checked.dense, checked.samples
     asm.refinements += 1
     # a tightened segment that fails another check too gets its intervals doubled as well
     _repair(ctx, asm, tightened, False, keep=tightened - checked.others)
     checked = _checks(problem, asm.sol)
-    return checked.dense.ratios, checked.samples
+    return checked.dense, checked.samples
 
 
 def _diagnose(ctx: _Context, failed: SpanOutcome) -> Diagnosis:
@@ -927,7 +926,8 @@ def plan(
     asm = first
     # a remembered mesh is where the same request's refinement ended: do not try again the
     # optional refinements for optimality that it already settled
-    dense, samples = _refine(ctx, asm, refine_gain=hint is None)
+    checked_dense, samples = _refine(ctx, asm, refine_gain=hint is None)
+    dense = checked_dense.ratios
     cache.remember_mesh(
         hint_key,
         MeshHint(
@@ -949,9 +949,12 @@ def plan(
         else "IPOPT stopped at its acceptable tolerance (1e-4 instead of 1e-5) on a part of "
         "the route; " + ("every check of the plan passed" if drift is None else drift)
     )
-    over = {k: v for k, v in dense.items() if v > 1 + DENSE_TOLERANCE}
+    over = [f"{k} x{v:.4f}" for k, v in sorted(dense.items()) if v > 1 + DENSE_TOLERANCE]
+    if checked_dense.reverse > SPEED.reverse_tolerance(problem, DENSE_TOLERANCE):
+        # V >= 0 is no ratio: a forward-only plan that still dips below zero says by how much
+        over.append(f"the forward-only bound V >= 0 by {checked_dense.reverse * 1e3:.3g} mm/s")
     if over:
-        worst = ", ".join(f"{k} x{v:.4f}" for k, v in sorted(over.items()))
+        worst = ", ".join(over)
         msg = f"between mesh points after refinement the plan still exceeds: {worst}"
         msg += "" if drift is None else "; " + drift
         status = PlanStatus.acceptable

@@ -99,3 +99,15 @@ def test_slow_plans_never_reverse_before_a_stop(seed: int) -> None:
     res = plan(_slow_route(seed), cache=TranscriptionCache())
     assert res.status.ok and res.trajectory is not None, res.message
     assert res.trajectory.v.min() >= -0.1 * DENSE_TOLERANCE * 0.5
+
+
+def test_a_plan_that_still_reverses_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without the rest term, seed 7307's refinement ends with its samples at -1.41 mm/s
+    (V >= 0 is no limit ratio): the answer is `acceptable`, and its message names the bound
+    and by how much (it was `optimal`)."""
+    monkeypatch.setattr("planners.bounds.REST_WEIGHT", 0.0)
+    res = plan(_slow_route(7307), cache=TranscriptionCache())
+    assert res.trajectory is not None
+    assert res.trajectory.v.min() < -DENSE_TOLERANCE * 0.5
+    assert res.status.value == "acceptable"
+    assert "the forward-only bound V >= 0 by" in res.message, res.message
