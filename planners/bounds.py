@@ -32,8 +32,8 @@ from planners.transcription import (
 #: between collocation points (and the torques of eq. 15 on them) stay within DENSE_TOLERANCE
 LIMIT_MARGIN = 1e-3
 REG_WEIGHT = 1e-3
-#: weight [s] of the rest term w_rest ((T_L + T_R) / T_max)^2 at each rest of a forward-only
-#: plan (planners.transcription, module docstring). 0.3 s holds the torque sum there to
+#: weight [s] of the rest term w_rest ((T_L + T_R) / T_max)^2 at each interior stop of a
+#: forward-only plan (planners.transcription, module docstring). 0.3 s holds the torque sum there to
 #: 0.1-1.5 % of T_max on warehouse routes at 0.6-5 N m and 0.3-1.5 m/s, where V then stays
 #: >= 0 on the dense grid; 0.1 s left 5 N m at 0.3 m/s dipping to -1.7 mm/s before a stop,
 #: 1 s cost the 10-waypoint fleet routes with stops 16 % more IPOPT iterations (0.3 s: 3-4 %;
@@ -279,19 +279,23 @@ def guess_energy(problem: PlanProblem, guess: PathGuess) -> float:
     )
 
 
-def rest_weights(problem: PlanProblem, layout: Layout, rest_end: bool) -> FloatArray:
-    """w_rest,j [s] of each interval (N,): REST_WEIGHT where the interval ends at a rest
-    of a forward-only plan (an interior stop, and the last waypoint when ``rest_end``: the
-    goal, or a window's end at rest), else 0 (the rest term of
-    :mod:`planners.transcription`). With ``allow_reverse`` the speed may pass through zero
-    at a stop, and every weight is 0."""
+def rest_weights(problem: PlanProblem, layout: Layout) -> FloatArray:
+    """w_rest,j [s] of each interval (N,): REST_WEIGHT where the interval ends at an interior
+    stop of a forward-only plan, else 0 (the rest term of :mod:`planners.transcription`).
+
+    Only interior stops: the robot leaves them again, so V >= 0 on both sides and a
+    continuous torque make Vdot = 0 there. At the last waypoint it need only be <= 0: the
+    goal's torques are zero already unless the rate limit is lifted, and then the
+    minimum-time plan brakes at full torque into it (a straight 10 m line without a rate
+    limit came out 0.42 % slower than its closed form with the goal weighted); a window's
+    end at rest is planned again by the next window. With ``allow_reverse`` the speed may
+    pass through zero at a stop, and every weight is 0."""
     out = np.zeros(layout.n_intervals)
     if problem.allow_reverse:
         return out
     ends = np.cumsum(layout.intervals) - 1
-    S = layout.n_segments
-    for k in range(S):
-        if (k < S - 1 and problem.waypoints[k + 1].stop) or (k == S - 1 and rest_end):
+    for k in range(layout.n_segments - 1):
+        if problem.waypoints[k + 1].stop:
             out[ends[k]] = REST_WEIGHT
     return out
 
@@ -303,7 +307,6 @@ def nlp_parameters(
     w_energy: float,
     tau_ref: FloatArray,
     energy_ref: float = 0.0,
-    rest_end: bool = True,
 ) -> FloatArray:
     """Parameter vector q (see :mod:`planners.transcription`) for ``problem`` on ``layout``.
 
@@ -322,7 +325,7 @@ def nlp_parameters(
             problem.robot.vector(),
             [lim.motor_torque, w_time, w_energy, REG_WEIGHT, u_scale, TORQUE_RATE.value(lim)],
             [w_mesh / n],
-            layout.interval_parameters(tau_ref, pts, rest_weights(problem, layout, rest_end)),
+            layout.interval_parameters(tau_ref, pts, rest_weights(problem, layout)),
         ]
     )
 

@@ -233,9 +233,7 @@ def solve_span(
         tau_ref = np.diff(guess.waypoint_times)
     if energy_ref is None:
         energy_ref = guess_energy(sub, guess)
-    q = nlp_parameters(
-        nlp, layout, w_time, w_energy, tau_ref, energy_ref, rest_end=isinstance(span.end, str)
-    )
+    q = nlp_parameters(nlp, layout, w_time, w_energy, tau_ref, energy_ref)
     psi_wp = np.interp(guess.waypoint_times, guess.t, guess.psi) + turn
     b = nlp_bounds(
         nlp,

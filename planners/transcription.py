@@ -106,10 +106,11 @@ T_L + T_R = 0.12-0.26 N m at the stop (20-40 % of T_max), the cubic of V between
 and the stop dipping to -0.5..-5.8 mm/s; refining the mesh halved the dip each time, and
 every such segment took one to three more solves (and a plan could end `optimal` with V at
 -1.4 mm/s). The term w_rest,j ((T_L + T_R) / T_scale)^2 at the end of each interval that
-ends at a rest (w_rest,j = :data:`planners.bounds.REST_WEIGHT`, else 0: a per-interval
-parameter, so no structure changes) holds the sum there to about 1 % of T_max: a
-penalty, not a row, because a row in every interval would cost every interval's KKT system
-two dimensions for the few that end at a stop.
+ends at an interior stop (w_rest,j = :data:`planners.bounds.REST_WEIGHT`, else 0: a
+per-interval parameter, so no structure changes; :func:`planners.bounds.rest_weights`)
+holds the sum there to about 1 % of T_max: a penalty, not a row, because a row in every
+interval would cost every interval's KKT system two dimensions for the few that end at a
+stop.
 """
 
 from __future__ import annotations

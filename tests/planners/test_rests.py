@@ -50,20 +50,18 @@ def test_eq9_at_rest_accelerates_by_the_torque_sum_alone() -> None:
     assert push > 0.0
 
 
-def test_rest_weights_mark_the_intervals_that_end_at_a_rest() -> None:
+def test_rest_weights_mark_the_intervals_that_end_at_an_interior_stop() -> None:
     problem = _slow_route(7307)
-    stops = [k for k, w in enumerate(problem.waypoints) if w.stop]
+    stops = [k for k, w in enumerate(problem.waypoints[:-1]) if w.stop]
     assert stops, "the route has an interior stop"
     layout = Layout((4,) * (len(problem.waypoints) - 1))
-    w = rest_weights(problem, layout, rest_end=True)
+    w = rest_weights(problem, layout)
     ends = np.cumsum(layout.intervals) - 1
     expected = np.zeros(layout.n_intervals)
     expected[ends[[k - 1 for k in stops]]] = REST_WEIGHT
-    expected[-1] = REST_WEIGHT
     np.testing.assert_array_equal(w, expected)
-    assert rest_weights(problem, layout, rest_end=False)[-1] == 0.0
     reverse = _slow_route(7307, allow_reverse=True)
-    assert not np.any(rest_weights(reverse, layout, rest_end=True))
+    assert not np.any(rest_weights(reverse, layout))
 
 
 @pytest.mark.parametrize("seed", [7300, 7307])
