@@ -133,7 +133,10 @@ PARALLEL_MIN_SECONDS_PER_INTERVAL = 4 * SECONDS_PER_INTERVAL
 HELPER_GRACE_SECONDS = 0.5
 #: time kept for the result: a constant and a cost per output sample [s]
 RESERVE_SECONDS = 0.03
-RESERVE_SECONDS_PER_SAMPLE = 8e-6
+RESERVE_SECONDS_PER_SAMPLE = 4e-6
+#: plans :func:`_cut_short` checks at most: the part reached, an earlier window's stop
+#: before the first segment that exceeds a limit, the fallback from the start
+CUT_SHORT_ATTEMPTS = 3
 
 
 @dataclass
@@ -235,10 +238,25 @@ def _kept_end(ctx: _Context, first: int, last: int) -> int:
 @dataclass
 class _Cut:
     """The time limit stopped the first plan: the plan from the start to waypoint ``at``,
-    where it is at rest (None if no window was solved)."""
+    where it is at rest (None if no window was solved), and the same for every window
+    solved before the last one, ``earlier`` (latest first: the pieces that make up the
+    plan from the start to that window's stop, and the stop's waypoint). The windows' plans
+    have not been checked between the mesh points yet: where the last one fails, an
+    earlier stop may still give a plan that holds (:func:`_cut_short`)."""
 
     reached: Solution | None
     at: int
+    earlier: list[tuple[tuple[Solution, ...], int]] = field(default_factory=list)
+
+    def options(self) -> list[tuple[Solution | None, int]]:
+        """Every plan to a stop this cut offers, latest first, then None at waypoint 0
+        (none of the optimisation kept: the fallback from the start)."""
+        out: list[tuple[Solution | None, int]] = []
+        if self.reached is not None:
+            out.append((self.reached, self.at))
+        out += [(Solution.concatenate(list(p)), at) for p, at in self.earlier]
+        out.append((None, 0))
+        return out
 
 
 def _first_plan(
@@ -264,6 +282,8 @@ def _first_plan(
     start: FloatArray | None = None
     tail: Solution | None = None  # the last window beyond its kept part (to its stop)
     tail_end = 0
+    #: the plans to the stops of the windows before the last one (pieces, waypoint)
+    stops: list[tuple[tuple[Solution, ...], int]] = []
     for first, last, kept in _windows(ctx, mesh):
         out: SpanOutcome | None = None
         if not _hopeless(ctx, sum(mesh[first:last])):
@@ -273,7 +293,8 @@ def _first_plan(
         if out is None or out.run.status is PlanStatus.time_limit:
             if tail is None:
                 return _Cut(None, 0)
-            return _Cut(Solution.concatenate([*parts, tail]), tail_end)
+            reached = Solution.concatenate([*parts, tail])
+            return _Cut(reached, tail_end, stops[-2::-1])
         if not out.ok:
             return out
         assert out.sol is not None
@@ -283,6 +304,7 @@ def _first_plan(
         if kept < last:
             tail, tail_end = out.sol.segments(kept - first, last - first), last
             start = out.sol.boundary_state(kept - first)
+            stops.append(((*parts, tail), tail_end))
     return _Assembly(Solution.concatenate(parts), status, np.concatenate(gains))
 
 
@@ -1005,7 +1027,12 @@ def _reserve(problem: PlanProblem, guess: PathGuess) -> float:
 def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...]) -> PlanResult:
     """The answer when the time limit stopped the first plan: what was reached, then
     :func:`planners.fallback.stop_and_turn` to the goal, checked like every plan; the
-    ``time_limit`` status only if not even that holds."""
+    ``time_limit`` status only if not even that holds.
+
+    The windows' plans are not yet refined, so the part reached may exceed a limit between
+    its mesh points. Then the plan is the fallback from the latest earlier window's stop
+    before the first segment that failed, and at last the fallback from the start: at most
+    CUT_SHORT_ATTEMPTS plans are checked."""
     problem = ctx.problem
     S = len(problem.waypoints) - 1
     failed = PlanResult(
@@ -1016,24 +1043,37 @@ def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...
         mesh=list(mesh),
         problem=problem,
     )
-    try:
-        if cut.reached is None:
-            if problem.start_vector() is not None:
-                # the fallback starts at rest: it cannot begin in a moving start state
-                return failed
-            sol = stop_and_turn(problem, duration=problem.duration)
-            where = "before it had a first plan; the plan"
-        else:
-            psi = float(cut.reached.boundary_state(cut.at)[2])
-            rest = stop_and_turn(subproblem(problem, cut.at, S), start_heading=psi)
-            sol = Solution.concatenate([cut.reached, rest])
-            where = f"at waypoint {cut.at} of {S}; from there the plan"
-        checked = _checks(problem, sol)
-    except (ValueError, ArithmeticError):
-        return failed
-    dense, bad, samples = checked.dense.ratios, checked.bad, checked.samples
-    worst = max(dense.values(), default=0.0)
-    if not np.isfinite(samples.resim_errors).all() or not worst <= 1 + DENSE_TOLERANCE:
+    options = cut.options()
+    if problem.start_vector() is not None:
+        # the fallback starts at rest: it cannot begin in a moving start state
+        options = [o for o in options if o[0] is not None]
+    below = S + 1  # the first segment of a reached part known to exceed a limit
+    for attempt in range(CUT_SHORT_ATTEMPTS):
+        last_try = attempt == CUT_SHORT_ATTEMPTS - 1
+        viable = [o for o in options if o[1] <= below]
+        if not viable:
+            return failed
+        reached, at = viable[-1] if last_try else viable[0]
+        options = [o for o in options if o[1] < at]
+        try:
+            if reached is None:
+                sol = stop_and_turn(problem, duration=problem.duration)
+                where = "before it had a first plan; the plan"
+            else:
+                psi = float(reached.boundary_state(at)[2])
+                rest = stop_and_turn(subproblem(problem, at, S), start_heading=psi)
+                sol = Solution.concatenate([reached, rest])
+                where = f"at waypoint {at} of {S}; from there the plan"
+            checked = _checks(problem, sol)
+        except (ValueError, ArithmeticError):
+            continue
+        dense, bad, samples = checked.dense.ratios, checked.bad, checked.samples
+        worst = max(dense.values(), default=0.0)
+        if np.isfinite(samples.resim_errors).all() and worst <= 1 + DENSE_TOLERANCE:
+            break
+        over = [k for k in checked.dense.bad if k < at]
+        below = min(over, default=0)  # a failure in the fallback's part: only the start's
+    else:
         return failed
     guess_s = float(ctx.guess.waypoint_times[-1])
     gain = max(0.0, 1.0 - guess_s / sol.duration)

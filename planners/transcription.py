@@ -1138,6 +1138,14 @@ class TranscriptionCache:
             self._hints.clear()
             self._warm.clear()
 
+    def forget_requests(self) -> None:
+        """Forget what repeats of a request reuse (refined meshes, converged points) and keep
+        the built solvers: the next request is new to this cache, as a new route is to a
+        service that has planned other routes before (``bench/deadline_bench.py``)."""
+        with self._lock:
+            self._hints.clear()
+            self._warm.clear()
+
 
 DEFAULT_CACHE = TranscriptionCache()
 

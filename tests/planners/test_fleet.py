@@ -21,11 +21,15 @@ from planners import PlanProblem, PlanResult, PlanStatus, plan
 from planners.checks import dense_check, inconsistent_segments
 from planners.fallback import stop_and_turn
 from planners.guess import initial_guess
+from planners.sampling import Solution
 from planners.solve import (
     MAX_WINDOW_INTERVALS,
     MIN_WINDOW_SECONDS,
     OVERLAP_SECONDS,
     WINDOW_INTERVALS,
+    _Context,
+    _Cut,
+    _cut_short,
     _reserve,
     _windows,
     solve_on_mesh,
@@ -183,6 +187,40 @@ def test_time_limit_during_windows_keeps_what_was_optimised() -> None:
     fallback = stop_and_turn(problem.resolved())
     assert cut.duration is not None
     assert full.duration < cut.duration < fallback.duration
+
+
+def test_a_cut_whose_part_reached_exceeds_a_limit_keeps_an_earlier_stop() -> None:
+    """The windows' plans are checked between their mesh points only after the first plan,
+    so the part a time limit cut short may exceed a limit. Here it does from waypoint 4 on
+    (planned as stop-and-turn for a motor of 0.8 N m: 0.72 N m against this request's
+    0.6): the answer keeps the part up to the window's stop at waypoint 4 and drives
+    stop-and-turn from there; with no earlier stop it is stop-and-turn from the start.
+    Before, such a cut answered the ``time_limit`` status (a 200-waypoint route with a 2 s
+    limit)."""
+    body = warehouse_route(12, 3)
+    problem = PlanProblem.from_request(body).resolved()
+    strong = {**body, "limits": {**body["limits"], "motor_torque": 0.8}}
+    good = stop_and_turn(problem.restricted(0, 4))
+    psi = float(good.boundary_state(4)[2])
+    over = stop_and_turn(PlanProblem.from_request(strong).resolved().restricted(4, 8), psi)
+    reached = Solution.concatenate([good, over])
+    ratios, bad = dense_check(problem.restricted(0, 8), reached)
+    assert min(bad) == 4 and ratios["motor_torque"] > 1.15  # the cut's plan fails
+    ctx = _Context(
+        problem, initial_guess(problem), TranscriptionCache(), time.perf_counter() + 60, 1.0, 0.0
+    )
+    mesh = (4,) * 11
+    res = _cut_short(ctx, _Cut(reached, 8, [((good,), 4)]), 1.0, mesh)
+    _check_plan(problem, res)
+    assert res.status is PlanStatus.acceptable
+    assert "cut the optimisation short at waypoint 4 of 11" in res.message
+    rest = stop_and_turn(problem.restricted(4, 11), start_heading=psi)
+    assert res.duration == pytest.approx(good.duration + rest.duration, rel=1e-12)
+    # no earlier stop to keep: stop-and-turn from the start
+    res = _cut_short(ctx, _Cut(reached, 8), 1.0, mesh)
+    _check_plan(problem, res)
+    assert "before it had a first plan" in res.message
+    assert res.duration == pytest.approx(stop_and_turn(problem).duration, rel=1e-12)
 
 
 def test_stop_and_turn_is_slowed_down_to_a_fixed_duration() -> None:
