@@ -3,7 +3,7 @@
 Run from the repository root (about 5 minutes with the defaults on a 2-core machine):
 
     PYTHONPATH=. .venv/bin/python bench/deadline_bench.py [--sizes 50,100,200] [--routes 3]
-        [--seed 1100] [--limits 0.2,0.5,1,2] [--reserve-per-sample 4e-6,8e-6]
+        [--seed 1100] [--limits 0.2,0.5,1,2] [--vary RESERVE_SECONDS_PER_SAMPLE=4e-6,8e-6]
 
 Routes: ``examples/warehouse_routes.py`` (as ``bench/fleet_bench.py``), ``--routes`` of each
 size N from ``--seed``. For every route, ``plan()`` runs once with each ``--limits`` value
@@ -14,12 +14,14 @@ converged point) and keeps the built solvers, so that every call is a new reques
 process that has planned others, as in a service. The process first builds the common
 NLPs, as a service worker does in its warm-up (``planners.warm_up``).
 
-``--reserve-per-sample`` runs each call once per value of
-``planners.solve.RESERVE_SECONDS_PER_SAMPLE`` (the time the optimisation leaves for the
-result, per output sample), interleaved, so that two values meet the same minute of the
-machine: an A/B of how the budget is split.
+``--vary NAME=a,b`` runs each call once per value of the constant ``planners.solve.NAME``
+(``RESERVE_SECONDS_PER_SAMPLE``: the time the optimisation leaves for the result per output
+sample; ``PARALLEL_MIN_SECONDS_PER_INTERVAL``: the time per interval below which a long route
+is not planned in two processes), interleaved and taking turns to go first (the first call
+on a route builds the NLPs the later ones find built), so that the values meet the same
+minute of the machine: an A/B of how the budget is spent.
 
-Printed per N, limit and reserve value: the wall time (p50, max) and its largest ratio to the
+Printed per N, limit and value: the wall time (p50, max) and its largest ratio to the
 limit, the statuses, how many answers pass the checks (every limit within 1.001 on the samples
 and between them, the open-loop re-simulation within 5 cm at the waypoints), the share of the
 route's waypoints the optimisation reached before it was cut short (1 for a plan that was not
@@ -102,12 +104,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--routes", type=int, default=3)
     ap.add_argument("--seed", type=int, default=1100)
     ap.add_argument("--limits", default="0.2,0.5,1,2")
-    ap.add_argument("--reserve-per-sample", default=str(solve_module.RESERVE_SECONDS_PER_SAMPLE))
+    ap.add_argument("--vary", default="", help="NAME=a,b: a constant of planners.solve")
     args = ap.parse_args(argv)
     sizes = [int(x) for x in args.sizes.split(",")]
     limits = [float(x) for x in args.limits.split(",")]
-    reserves = [float(x) for x in args.reserve_per_sample.split(",")]
-    default_reserve = solve_module.RESERVE_SECONDS_PER_SAMPLE
+    name = args.vary.partition("=")[0] or "RESERVE_SECONDS_PER_SAMPLE"
+    default_value = float(getattr(solve_module, name))
+    values = args.vary.partition("=")[2]
+    reserves = [float(x) for x in values.split(",")] if values else [default_value]
+    print(f"varied: planners.solve.{name} (default {default_value:.3g})")
     t0 = time.perf_counter()
     warm_up()
     print(f"warm-up {time.perf_counter() - t0:.1f} s")
@@ -117,12 +122,14 @@ def main(argv: list[str] | None = None) -> int:
             seed = args.seed + k
             problem = PlanProblem.from_request(warehouse_route(n, seed))
             got: list[tuple[float, float, PlanResult, float]] = []
-            for limit in limits:
-                for reserve in reserves:
-                    solve_module.RESERVE_SECONDS_PER_SAMPLE = reserve
+            for j, limit in enumerate(limits):
+                # the values take turns to go first (the first call on a route builds the
+                # NLPs of its sizes that the later ones find built)
+                for reserve in reserves if (j + k) % 2 == 0 else reserves[::-1]:
+                    setattr(solve_module, name, reserve)
                     res, wall = run(problem, limit)
                     got.append((limit, reserve, res, wall))
-            solve_module.RESERVE_SECONDS_PER_SAMPLE = default_reserve
+            setattr(solve_module, name, default_value)
             full, full_wall = run(problem, None)
             full_s = full.duration if full.duration is not None else float("nan")
             print(
@@ -142,13 +149,13 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 rows.append(row)
                 print(
-                    f"  limit {limit:5.2f} s reserve {reserve:.1e}: {wall:6.3f} s "
+                    f"  limit {limit:5.2f} s value {reserve:.1e}: {wall:6.3f} s "
                     f"{row.status:10s} checks {'ok' if row.checked else 'FAILED'} reached "
                     f"{row.reached:4.0%} duration x{row.duration:.3f}",
                     flush=True,
                 )
     print(
-        f"\n{'N':>4s} {'limit':>5s} {'reserve':>8s} {'p50 s':>6s} {'max s':>6s} "
+        f"\n{'N':>4s} {'limit':>5s} {'value':>8s} {'p50 s':>6s} {'max s':>6s} "
         f"{'max/lim':>7s} {'statuses':>24s} {'checked':>7s} {'reached':>7s} "
         f"{'dur p50':>7s} {'dur max':>7s}"
     )

@@ -127,8 +127,13 @@ MAX_WINDOW_INTERVALS = 4 * WINDOW_INTERVALS
 #: is not started when the time left is under a quarter of it
 SECONDS_PER_INTERVAL = 4e-3
 #: the parallel first plan (:func:`_parallel_first_plan`) is tried only with at least this
-#: much time left per interval of the route [s] (a few times a window's typical cost)
-PARALLEL_MIN_SECONDS_PER_INTERVAL = 4 * SECONDS_PER_INTERVAL
+#: much time left per interval of the route [s]: a quarter of the typical cost, as
+#: :func:`_hopeless` judges a window (the whole parallel plan of 200 waypoints, about 2400
+#: intervals, took 1.7-2.0 s, 0.8 ms per interval). Tried and cut short, it answers with what
+#: its first chain reached, about what one chain alone would have reached by then; it was
+#: tried only with 16 ms per interval left (38 s for 200 waypoints) when a cut parallel plan
+#: left only stop-and-turn from the start
+PARALLEL_MIN_SECONDS_PER_INTERVAL = SECONDS_PER_INTERVAL / 4
 #: how long after the optimisation's deadline a helper's answers are still waited for [s]
 HELPER_GRACE_SECONDS = 0.5
 #: time kept for the result: a constant and a cost per output sample [s]
@@ -276,36 +281,12 @@ def _first_plan(
             return whole
         assert whole.sol is not None
         return _Assembly(whole.sol, whole.run.status, whole.gains)
-    parts: list[Solution] = []
-    gains: list[FloatArray] = []
-    status = PlanStatus.optimal
-    start: FloatArray | None = None
-    tail: Solution | None = None  # the last window beyond its kept part (to its stop)
-    tail_end = 0
-    #: the plans to the stops of the windows before the last one (pieces, waypoint)
-    stops: list[tuple[tuple[Solution, ...], int]] = []
-    for first, last, kept in _windows(ctx, mesh):
-        out: SpanOutcome | None = None
-        if not _hopeless(ctx, sum(mesh[first:last])):
-            end = "goal" if last == S else "stop"
-            span = Span(first, last, mesh[first:last], start=start, end=end, fit=fit)
-            out = _solve_first(ctx, span, ctx.guess.restrict(first, last))
-        if out is None or out.run.status is PlanStatus.time_limit:
-            if tail is None:
-                return _Cut(None, 0)
-            reached = Solution.concatenate([*parts, tail])
-            return _Cut(reached, tail_end, stops[-2::-1])
-        if not out.ok:
-            return out
-        assert out.sol is not None
-        parts.append(out.sol.segments(0, kept - first))
-        gains.append(out.gains[: kept - first])
-        status = _worse(status, out.run.status)
-        if kept < last:
-            tail, tail_end = out.sol.segments(kept - first, last - first), last
-            start = out.sol.boundary_state(kept - first)
-            stops.append(((*parts, tail), tail_end))
-    return _Assembly(Solution.concatenate(parts), status, np.concatenate(gains))
+    chain = _chain(ctx, mesh, _windows(ctx, mesh), 0, None, fit)
+    if chain.failed is not None:
+        return chain.failed
+    if chain.cut:
+        return chain.as_cut()
+    return _Assembly(Solution.concatenate(chain.parts), chain.status, np.concatenate(chain.gains))
 
 
 def window_processes() -> int:
@@ -368,11 +349,25 @@ def _junction(sol: Solution, J: int, wide: int, fit: bool) -> Span:
 @dataclass
 class _Chain:
     """Windows ``lo .. hi - 1`` of a first plan solved one after the other: their kept parts,
-    the mesh gains on them and the worst status."""
+    the mesh gains on them and the worst status; for every window that ends at a stop before
+    the route's goal, the plan from the chain's first kept part to that stop (its pieces)
+    and the stop's waypoint, in order; whether the time limit stopped the chain before its
+    last window (``cut``), and the outcome of a window that did not converge (``failed``)."""
 
     parts: list[Solution]
     gains: list[FloatArray]
     status: PlanStatus
+    stops: list[tuple[tuple[Solution, ...], int]] = field(default_factory=list)
+    cut: bool = False
+    failed: SpanOutcome | None = None
+
+    def as_cut(self) -> _Cut:
+        """What a chain from the route's start reached, as :func:`_cut_short` takes it: the
+        plan to its latest stop, the earlier ones as the alternatives."""
+        if not self.stops:
+            return _Cut(None, 0)
+        (pieces, at), earlier = self.stops[-1], self.stops[-2::-1]
+        return _Cut(Solution.concatenate(list(pieces)), at, earlier)
 
 
 def _chain(
@@ -380,38 +375,52 @@ def _chain(
     mesh: tuple[int, ...],
     windows: list[tuple[int, int, int]],
     lo: int,
-    hi: int,
+    hi: int | None,
     fit: bool,
-) -> _Chain | None:
-    """Solve windows ``lo .. hi - 1`` (:func:`_windows`) one after the other, each from the
-    state its predecessor reached, as :func:`_first_plan` does; the first from the route's
-    start, or (``lo`` > 0) from rest at :func:`_front` of its first waypoint. None if a
-    window does not converge."""
+) -> _Chain:
+    """Solve windows ``lo .. hi - 1`` (:func:`_windows`; ``hi`` None: to the last) one after
+    the other, each from the state its predecessor reached; the first from the route's start,
+    or (``lo`` > 0) from rest at :func:`_front` of its first waypoint. A window is not started
+    when the time left cannot solve it (:func:`_hopeless`), and the chain stops there, or
+    where the time limit stopped a window, as ``cut``; it stops at a window that does not
+    converge with that window's outcome as ``failed``."""
     S = len(mesh)
-    parts: list[Solution] = []
-    gains: list[FloatArray] = []
-    status = PlanStatus.optimal
+    chain = _Chain([], [], PlanStatus.optimal)
     start: FloatArray | None = None
-    for i in range(lo, hi):
+    for i in range(lo, len(windows) if hi is None else hi):
         first, last, kept = windows[i]
         front = _front(ctx, first) if i == lo and lo > 0 else first
+        if _hopeless(ctx, sum(mesh[front:last])):
+            chain.cut = True
+            return chain
         end = "goal" if last == S else "stop"
         span = Span(front, last, mesh[front:last], start=start, end=end, fit=fit)
         out = _solve_first(ctx, span, ctx.guess.restrict(front, last))
+        if out.run.status is PlanStatus.time_limit:
+            chain.cut = True
+            return chain
         if not out.ok:
-            return None
+            chain.failed = out
+            return chain
         assert out.sol is not None
-        parts.append(out.sol.segments(first - front, kept - front))
-        gains.append(out.gains[first - front : kept - front])
-        status = _worse(status, out.run.status)
+        chain.parts.append(out.sol.segments(first - front, kept - front))
+        chain.gains.append(out.gains[first - front : kept - front])
+        chain.status = _worse(chain.status, out.run.status)
+        if kept < last:
+            tail = out.sol.segments(kept - front, last - front)
+            chain.stops.append(((*chain.parts, tail), last))
         start = out.sol.boundary_state(kept - front)
-    return _Chain(parts, gains, status)
+    return chain
 
 
 def _helper_chain(ctx: _Context, *args: Any) -> tuple[_Chain | None, Counters]:
-    """The helper's task: :func:`_chain` on its copy of ``ctx``, and what its solves cost."""
+    """The helper's task: :func:`_chain` on its copy of ``ctx`` (None unless it solved every
+    window; without the plans to its stops, which only a chain from the start can use),
+    and what its solves cost."""
     ctx.counters = Counters()
-    return _chain(ctx, *args), ctx.counters
+    chain = _chain(ctx, *args)
+    done = not chain.cut and chain.failed is None
+    return (replace(chain, stops=[]) if done else None), ctx.counters
 
 
 def _split(ctx: _Context, mesh: tuple[int, ...], windows: list[tuple[int, int, int]]) -> int:
@@ -430,10 +439,12 @@ def _split(ctx: _Context, mesh: tuple[int, ...], windows: list[tuple[int, int, i
 
 def _parallel_first_plan(
     ctx: _Context, mesh: tuple[int, ...], fit: bool, processes: int | None
-) -> _Assembly | None:
+) -> _Assembly | _Cut | None:
     """The first plan of a long route in two chains of windows solved at the same time,
     this process and a forked helper (:mod:`planners.forked`); None where it does not apply
-    or fails, and the caller plans every window one after the other (:func:`_first_plan`).
+    or fails with time left, and the caller plans every window one after the other
+    (:func:`_first_plan`). When the time limit stops it, what this process's chain reached
+    (:class:`_Cut`: the helper's windows begin mid-route and cannot be used without it).
 
     The windows and their kept parts are those of :func:`_first_plan`, which starts each
     window in the state its predecessor reached; so a chain of windows cannot be split
@@ -456,19 +467,27 @@ def _parallel_first_plan(
     if len(windows) < 2:
         return None
     if ctx.deadline - time.perf_counter() < PARALLEL_MIN_SECONDS_PER_INTERVAL * sum(mesh):
-        return None  # a tight budget: the one-after-the-other plan knows how to cut it short
+        return None  # too little time for the two chains: one goes as far as it can
     k = _split(ctx, mesh, windows)
     J = windows[k][0]
     with Helper(lambda _: _helper_chain(ctx, mesh, windows, k, len(windows), fit)) as helper:
         helper.submit("chain")
         ours = _chain(ctx, mesh, windows, 0, k, fit)
-        got = None if ours is None else helper.results(ctx.deadline + HELPER_GRACE_SECONDS)
-    if ours is None or got is None:
-        return None
+        done = not ours.cut and ours.failed is None
+        got = helper.results(ctx.deadline + HELPER_GRACE_SECONDS) if done else None
+    if ours.cut:
+        return ours.as_cut()
+
+    def given_up() -> _Cut | None:
+        # out of time: what this process's chain reached; else the windows one after the other
+        return ours.as_cut() if time.perf_counter() >= ctx.deadline else None
+
+    if ours.failed is not None or got is None:
+        return None if ours.failed is not None else given_up()
     theirs, spent = got[0]
     ctx.counters.merge(spent)
     if theirs is None:
-        return None
+        return given_up()
     joined = Solution.concatenate([*ours.parts, *theirs.parts])
     status = _worse(ours.status, theirs.status)
     gain = np.concatenate([*ours.gains, *theirs.gains])
@@ -478,7 +497,7 @@ def _parallel_first_plan(
         if out.ok:
             break
     else:
-        return None
+        return given_up()
     assert out.sol is not None
     pieces = [joined.segments(0, span.first)] if span.first > 0 else []
     pieces.append(out.sol)

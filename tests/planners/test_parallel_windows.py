@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 from functools import cache
+from types import SimpleNamespace
 from typing import Any
 
 import pytest
@@ -14,7 +15,10 @@ import planners.forked as forked_module
 import planners.solve as solve_module
 from examples.warehouse_routes import warehouse_route
 from planners import PlanProblem, PlanResult, plan
+from planners.fallback import stop_and_turn
 from planners.forked import can_fork
+from planners.guess import initial_guess
+from planners.mesh import mesh_intervals
 from planners.transcription import TranscriptionCache
 from tests.planners.test_fleet import _check_plan
 
@@ -81,7 +85,7 @@ def test_one_process_or_a_short_budget_never_forks(monkeypatch: pytest.MonkeyPat
     plan(_problem(), cache=TranscriptionCache(), processes=1)
     assert seen == []
     # a time limit far below what the windows need: the one-after-the-other plan cuts it
-    res = plan(_problem(), cache=TranscriptionCache(), processes=2, time_limit=1.0)
+    res = plan(_problem(), cache=TranscriptionCache(), processes=2, time_limit=0.3)
     assert seen == [None]
     assert res.status.ok
 
@@ -98,3 +102,35 @@ def test_window_processes_auto_follows_the_idle_cores(monkeypatch: pytest.Monkey
     assert solve_module.window_processes() == 1
     monkeypatch.setattr(solve_module, "idle_cores", lambda: 1)
     assert solve_module.window_processes() == 2
+
+
+def test_a_parallel_plan_cut_short_keeps_what_its_first_chain_reached(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The time limit stops the two chains (made to here: the time left is judged too short
+    for any window after this process's first one, and for any window at all in the
+    helper): the answer is this process's first window to its stop, then stop-and-turn, as
+    the one-after-the-other plan would be when cut there; before, a parallel plan that the
+    time limit stopped left only stop-and-turn from the start, so budgets too short for the
+    two chains to finish were never given to them."""
+    parent, calls = os.getpid(), []
+
+    def hopeless(ctx: Any, intervals: int) -> bool:
+        calls.append(intervals)
+        return os.getpid() != parent or len(calls) > 1
+
+    monkeypatch.setattr(solve_module, "_hopeless", hopeless)
+    seen = _spy(monkeypatch)
+    problem = _problem()
+    res = plan(problem, cache=TranscriptionCache(), processes=2)
+    assert len(seen) == 1 and isinstance(seen[0], solve_module._Cut)
+    resolved = problem.resolved()
+    windows = solve_module._windows(
+        SimpleNamespace(guess=initial_guess(resolved)), mesh_intervals(resolved)
+    )
+    at = windows[0][1]  # the first window's stop
+    _check_plan(problem, res)
+    assert f"cut the optimisation short at waypoint {at} of {ROUTE[0] - 1}" in res.message
+    seq = _sequential()
+    assert res.duration is not None and seq.duration is not None
+    assert seq.duration < res.duration < stop_and_turn(resolved).duration
