@@ -55,7 +55,7 @@ from planners.checks import (
     inconsistent_segments,
     lane_excess,
 )
-from planners.constraints import SPEED
+from planners.constraints import CORRIDOR, SPEED
 from planners.fallback import stop_and_turn
 from planners.forked import Helper, can_fork, idle_cores
 from planners.guess import PathGuess, initial_guess
@@ -80,6 +80,7 @@ from planners.spans import (
     solve_span,
     subproblem,
 )
+from planners.time_scaling import slowed_down
 from planners.transcription import (
     DEFAULT_CACHE,
     MeshHint,
@@ -142,6 +143,13 @@ RESERVE_SECONDS_PER_SAMPLE = 4e-6
 #: plans :func:`_cut_short` checks at most: the part reached, an earlier window's stop
 #: before the first segment that exceeds a limit, the fallback from the start
 CUT_SHORT_ATTEMPTS = 3
+#: a plan still over a limit between its mesh points after refinement (or when the time
+#: limit stopped the repairs) is slowed down uniformly by at most this factor until every
+#: limit holds (:func:`_slowed`), in at most SLOW_DOWN_ATTEMPTS checked steps, each by the
+#: largest ratio found times 1 + SLOW_DOWN_MARGIN
+MAX_SLOW_DOWN = 1.05
+SLOW_DOWN_ATTEMPTS = 3
+SLOW_DOWN_MARGIN = 1e-4
 
 
 @dataclass
@@ -994,9 +1002,20 @@ def plan(
     if checked_dense.reverse > SPEED.reverse_tolerance(problem, DENSE_TOLERANCE):
         # V >= 0 is no ratio: a forward-only plan that still dips below zero says by how much
         over.append(f"the forward-only bound V >= 0 by {checked_dense.reverse * 1e3:.3g} mm/s")
+    sol = asm.sol
     if over:
         worst = ", ".join(over)
         msg = f"between mesh points after refinement the plan still exceeds: {worst}"
+        slow = _slowed(problem, sol, checked_dense)
+        if slow is not None:
+            k, sol, slowed = slow
+            dense, samples = slowed.dense.ratios, slowed.samples
+            drift = _drift_note(problem, samples)
+            msg = (
+                f"between mesh points after refinement the optimised plan exceeds: {worst}; "
+                f"the answer is that plan driven {100 * (k - 1):.2g} % slower (every time "
+                f"x{k:.5g}), within every limit"
+            )
         msg += "" if drift is None else "; " + drift
         status = PlanStatus.acceptable
     elif drift is not None and status is PlanStatus.optimal:
@@ -1005,7 +1024,38 @@ def plan(
         msg = f"the time limit of {time_limit:.4g} s cut the refinement short; " + msg
         status = PlanStatus.acceptable
     info = _solver_info(ctx, asm.refinements)
-    return build_result(problem, asm.sol, status, msg, info, dense, samples)
+    return build_result(problem, sol, status, msg, info, dense, samples)
+
+
+def _slowed(
+    problem: PlanProblem, sol: Solution, dense: DenseCheck
+) -> tuple[float, Solution, _Checked] | None:
+    """The plan ``sol``, which ``dense`` finds over a limit between its mesh points, slowed
+    down uniformly until every limit holds (:func:`planners.time_scaling.slowed_down`): the
+    factor k, the plan and its checks; None where slowing down cannot help (a fixed
+    duration, a start state other than rest, the corridor or the forward-only bound
+    exceeded: the path and the sign of V stay) or would need k > MAX_SLOW_DOWN. Each attempt
+    multiplies k by the largest limit ratio still found (the speed limits' fall as 1/k, the
+    torque's about as 1/k^2), SLOW_DOWN_ATTEMPTS at most, each checked like every plan."""
+    unscalable = dense.ratios.get(CORRIDOR.name, 0.0) > 1 + DENSE_TOLERANCE  # the path stays
+    if problem.duration is not None or problem.start_vector() is not None or unscalable:
+        return None  # (a start state's speeds and torques would be scaled too)
+    if dense.reverse > SPEED.reverse_tolerance(problem, DENSE_TOLERANCE):
+        return None
+    k, ratios = 1.0, dense.ratios
+    for _ in range(SLOW_DOWN_ATTEMPTS):
+        k *= max(ratios.values()) * (1.0 + SLOW_DOWN_MARGIN)
+        if k > MAX_SLOW_DOWN:
+            return None
+        slowed = slowed_down(problem, sol, k)
+        checked = _checks(problem, slowed)
+        ratios = checked.dense.ratios
+        if (
+            max(ratios.values()) <= 1 + DENSE_TOLERANCE
+            and np.isfinite(checked.samples.resim_errors).all()
+        ):
+            return k, slowed, checked
+    return None
 
 
 def _drift_note(problem: PlanProblem, samples: PlanSamples) -> str | None:
