@@ -111,8 +111,9 @@ def test_a_peak_between_points_is_held(
 ) -> None:
     """With the tightening the plan holds the limit on the dense check and is ``optimal``,
     and so is a repeat of it, in one solve; without it (the control) the same request ends
-    ``acceptable``, the limit passed beyond the dense tolerance and named. The tightening
-    costs under 0.05 % of the duration."""
+    ``acceptable``, slowed down uniformly until the limit holds (0.13 % and 0.10 % slower
+    than the tightened plan), and without the slow-down too, the limit passed beyond the
+    dense tolerance and named. The tightening costs under 0.05 % of the duration."""
     problem = PlanProblem.from_request(request_)
     cache = TranscriptionCache()
     held = plan(problem, cache=cache)
@@ -131,9 +132,20 @@ def test_a_peak_between_points_is_held(
     assert held.duration * (1 - 2e-3) <= again.duration <= held.duration * (1 + 1e-5)
 
     monkeypatch.setattr(solve_module, "_tighten", lambda asm, checked: set())
+    slowed = plan(problem, cache=TranscriptionCache())
+    monkeypatch.setattr(solve_module, "_slowed", lambda *args: None)
     passed = plan(problem, cache=TranscriptionCache())
     assert passed.status is PlanStatus.acceptable
     assert family in passed.message
     assert passed.verification is not None and passed.duration is not None
     assert passed.verification.dense_limit_ratios[family] > 1.0 + DENSE_TOLERANCE
     assert held.duration == pytest.approx(passed.duration, rel=5e-4)
+    # without the tightening the plan is slowed down uniformly until the limit holds
+    # (planners/time_scaling.py): acceptable, the excess named, slower than the tightened plan
+    assert slowed.status is PlanStatus.acceptable
+    assert f"the optimised plan exceeds: {family} x" in slowed.message
+    assert "% slower" in slowed.message
+    assert slowed.verification is not None and slowed.duration is not None
+    assert max(slowed.verification.dense_limit_ratios.values()) <= 1.0 + DENSE_TOLERANCE
+    assert passed.duration < slowed.duration
+    assert held.duration <= slowed.duration * (1 + 1e-5)
