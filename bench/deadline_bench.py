@@ -60,7 +60,7 @@ class Row:
     n: int
     seed: int
     limit: float
-    reserve: float
+    value: float
     wall: float
     status: str
     checked: bool
@@ -111,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     name = args.vary.partition("=")[0] or "RESERVE_SECONDS_PER_SAMPLE"
     default_value = float(getattr(solve_module, name))
     values = args.vary.partition("=")[2]
-    reserves = [float(x) for x in values.split(",")] if values else [default_value]
+    chosen = [float(x) for x in values.split(",")] if values else [default_value]
     print(f"varied: planners.solve.{name} (default {default_value:.3g})")
     t0 = time.perf_counter()
     warm_up()
@@ -125,22 +125,22 @@ def main(argv: list[str] | None = None) -> int:
             for j, limit in enumerate(limits):
                 # the values take turns to go first (the first call on a route builds the
                 # NLPs of its sizes that the later ones find built)
-                for reserve in reserves if (j + k) % 2 == 0 else reserves[::-1]:
-                    setattr(solve_module, name, reserve)
+                for value in chosen if (j + k) % 2 == 0 else chosen[::-1]:
+                    setattr(solve_module, name, value)
                     res, wall = run(problem, limit)
-                    got.append((limit, reserve, res, wall))
+                    got.append((limit, value, res, wall))
             setattr(solve_module, name, default_value)
             full, full_wall = run(problem, None)
             full_s = full.duration if full.duration is not None else float("nan")
             print(
                 f"N={n} seed {seed}: full {full.status.value} {full_s:.1f} s in {full_wall:.2f} s"
             )
-            for limit, reserve, res, wall in got:
+            for limit, value, res, wall in got:
                 row = Row(
                     n,
                     seed,
                     limit,
-                    reserve,
+                    value,
                     wall,
                     res.status.value,
                     checked(res),
@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 rows.append(row)
                 print(
-                    f"  limit {limit:5.2f} s value {reserve:.1e}: {wall:6.3f} s "
+                    f"  limit {limit:5.2f} s value {value:.1e}: {wall:6.3f} s "
                     f"{row.status:10s} checks {'ok' if row.checked else 'FAILED'} reached "
                     f"{row.reached:4.0%} duration x{row.duration:.3f}",
                     flush=True,
@@ -161,8 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     for n in sizes:
         for limit in limits:
-            for reserve in reserves:
-                sel = [r for r in rows if (r.n, r.limit, r.reserve) == (n, limit, reserve)]
+            for value in chosen:
+                sel = [r for r in rows if (r.n, r.limit, r.value) == (n, limit, value)]
                 walls = [r.wall for r in sel]
                 statuses: dict[str, int] = {}
                 for r in sel:
@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
                 durs = [r.duration for r in sel if np.isfinite(r.duration)]
                 st = " ".join(f"{v} {k}" for k, v in sorted(statuses.items()))
                 print(
-                    f"{n:4d} {limit:5.2f} {reserve:8.1e} {statistics.median(walls):6.3f} "
+                    f"{n:4d} {limit:5.2f} {value:8.1e} {statistics.median(walls):6.3f} "
                     f"{max(walls):6.3f} {max(walls) / limit:7.2f} {st:>24s} "
                     f"{sum(r.checked for r in sel):3d}/{len(sel):<3d} "
                     f"{statistics.median(r.reached for r in sel):7.0%} "

@@ -261,15 +261,12 @@ class _Cut:
     at: int
     earlier: list[tuple[tuple[Solution, ...], int]] = field(default_factory=list)
 
-    def options(self) -> list[tuple[Solution | None, int]]:
-        """Every plan to a stop this cut offers, latest first, then None at waypoint 0
-        (none of the optimisation kept: the fallback from the start)."""
-        out: list[tuple[Solution | None, int]] = []
-        if self.reached is not None:
-            out.append((self.reached, self.at))
-        out += [(Solution.concatenate(list(p)), at) for p, at in self.earlier]
-        out.append((None, 0))
-        return out
+    def options(self) -> list[tuple[tuple[Solution, ...], int]]:
+        """Every plan to a stop this cut offers as its pieces (joined only for the ones
+        tried), latest first, then none at waypoint 0 (none of the optimisation kept: the
+        fallback from the start)."""
+        out = [((self.reached,), self.at)] if self.reached is not None else []
+        return [*out, *self.earlier, ((), 0)]
 
 
 def _first_plan(
@@ -569,6 +566,13 @@ class _Checked:
     bad: set[int]
     others: set[int]
     samples: PlanSamples
+
+    @property
+    def holds(self) -> bool:
+        """Every limit within DENSE_TOLERANCE on the dense grid and a finite re-simulation:
+        what a plan that was not optimised to the end must meet to be answered."""
+        worst = max(self.dense.ratios.values(), default=0.0)
+        return worst <= 1 + DENSE_TOLERANCE and bool(np.isfinite(self.samples.resim_errors).all())
 
 
 def _checks(problem: PlanProblem, sol: Solution) -> _Checked:
@@ -1049,12 +1053,9 @@ def _slowed(
             return None
         slowed = slowed_down(problem, sol, k)
         checked = _checks(problem, slowed)
-        ratios = checked.dense.ratios
-        if (
-            max(ratios.values()) <= 1 + DENSE_TOLERANCE
-            and np.isfinite(checked.samples.resim_errors).all()
-        ):
+        if checked.holds:
             return k, slowed, checked
+        ratios = checked.dense.ratios
     return None
 
 
@@ -1115,20 +1116,21 @@ def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...
     options = cut.options()
     if problem.start_vector() is not None:
         # the fallback starts at rest: it cannot begin in a moving start state
-        options = [o for o in options if o[0] is not None]
+        options = [o for o in options if o[0]]
     below = S + 1  # the first segment of a reached part known to exceed a limit
     for attempt in range(CUT_SHORT_ATTEMPTS):
         last_try = attempt == CUT_SHORT_ATTEMPTS - 1
         viable = [o for o in options if o[1] <= below]
         if not viable:
             return failed
-        reached, at = viable[-1] if last_try else viable[0]
+        pieces, at = viable[-1] if last_try else viable[0]
         options = [o for o in options if o[1] < at]
         try:
-            if reached is None:
+            if not pieces:
                 sol = stop_and_turn(problem, duration=problem.duration)
                 where = "before it had a first plan; the plan"
             else:
+                reached = pieces[0] if len(pieces) == 1 else Solution.concatenate(list(pieces))
                 psi = float(reached.boundary_state(at)[2])
                 rest = stop_and_turn(subproblem(problem, at, S), start_heading=psi)
                 sol = Solution.concatenate([reached, rest])
@@ -1136,14 +1138,13 @@ def _cut_short(ctx: _Context, cut: _Cut, time_limit: float, mesh: tuple[int, ...
             checked = _checks(problem, sol)
         except (ValueError, ArithmeticError):
             continue
-        dense, bad, samples = checked.dense.ratios, checked.bad, checked.samples
-        worst = max(dense.values(), default=0.0)
-        if np.isfinite(samples.resim_errors).all() and worst <= 1 + DENSE_TOLERANCE:
+        if checked.holds:
             break
         over = [k for k in checked.dense.bad if k < at]
         below = min(over, default=0)  # a failure in the fallback's part: only the start's
     else:
         return failed
+    dense, bad, samples = checked.dense.ratios, checked.bad, checked.samples
     guess_s = float(ctx.guess.waypoint_times[-1])
     gain = max(0.0, 1.0 - guess_s / sol.duration)
     msg = (

@@ -1135,8 +1135,7 @@ class TranscriptionCache:
     def clear(self) -> None:
         with self._lock:
             self._items.clear()
-            self._hints.clear()
-            self._warm.clear()
+        self.forget_requests()
 
     def forget_requests(self) -> None:
         """Forget what repeats of a request reuse (refined meshes, converged points) and keep
